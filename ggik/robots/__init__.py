@@ -1,0 +1,62 @@
+"""Robots: URDF loading, the five built-in arms and batched forward kinematics."""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+from .robot import Robot
+from .urdf_chain import RobotError, read_chain
+
+__all__ = ["Robot", "RobotError", "load_robot", "list_robots", "builtin_urdf_path"]
+
+# Built-in robots: name -> (base_link, ee_link) of the shipped kinematics-only URDF.
+_BUILTIN = {
+    "kuka": ("lbr_iiwa_link_0", "ee_link"),
+    "lwa4d": ("lwa4d_base_link", "lwa4d_ee_link"),
+    "lwa4p": ("lwa4p_base_link", "lwa4p_ee_link"),
+    "panda": ("panda_link0", "panda_link8"),
+    "ur10": ("base_link", "ee_link"),
+}
+
+
+def list_robots() -> list[str]:
+    """Names of the built-in robots, sorted."""
+    return sorted(_BUILTIN)
+
+
+def builtin_urdf_path(name: str) -> Path:
+    """Path of a built-in robot's URDF file."""
+    if name not in _BUILTIN:
+        raise RobotError(f"unknown robot {name!r}; built-in robots: {', '.join(list_robots())}")
+    return Path(str(resources.files("ggik.robots") / "urdf" / f"{name}.urdf"))
+
+
+def load_robot(
+    name_or_path: str | Path, base_link: str | None = None, ee_link: str | None = None
+) -> Robot:
+    """Load a built-in robot by name or any serial revolute arm from a URDF path.
+
+    Args:
+        name_or_path: one of :func:`list_robots`, or a path to a ``.urdf`` file.
+        base_link, ee_link: chain ends; chosen automatically when the tree is unambiguous.
+    Returns:
+        a :class:`Robot` (float32 buffers; ``.double()`` for float64).
+    Raises:
+        RobotError: unknown name, unreadable file, or a chain ggik cannot handle.
+    """
+    key = str(name_or_path)
+    if key in _BUILTIN and not Path(key).is_file():
+        base, ee = _BUILTIN[key]
+        chain = read_chain(builtin_urdf_path(key), base_link or base, ee_link or ee)
+        robot = Robot(chain, source=key)
+        robot.name = key
+        return robot
+    path = Path(key).expanduser()
+    if path.suffix.lower() not in (".urdf", ".xml") and not path.is_file():
+        raise RobotError(
+            f"unknown robot {key!r}: not a built-in name ({', '.join(list_robots())}) "
+            "and not a URDF file"
+        )
+    chain = read_chain(path, base_link, ee_link)
+    return Robot(chain, source=str(path.resolve()))

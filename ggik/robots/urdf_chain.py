@@ -1,0 +1,164 @@
+"""Reading a serial revolute chain out of a URDF file (kinematics only, no meshes)."""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["RobotError", "ChainJoint", "Chain", "read_chain"]
+
+_REVOLUTE = ("revolute", "continuous")
+
+
+class RobotError(ValueError):
+    """A robot description that ggik cannot use (the message says why)."""
+
+
+@dataclass(frozen=True)
+class ChainJoint:
+    """One revolute joint of the chain.
+
+    ``T_prev_joint`` is the fixed transform from the previous joint's (rotated) frame, or from
+    ``base_link`` for the first joint, to this joint's frame at zero angle, with every fixed joint
+    in between folded in. ``axis`` is the unit rotation axis in the joint frame.
+    """
+
+    name: str
+    T_prev_joint: np.ndarray  # (4, 4) float64
+    axis: np.ndarray  # (3,) float64, unit
+    lower: float
+    upper: float
+
+
+@dataclass(frozen=True)
+class Chain:
+    name: str
+    base_link: str
+    ee_link: str
+    joints: tuple[ChainJoint, ...]
+    T_last_ee: np.ndarray  # (4, 4): last joint's rotated frame (or base) to ee_link
+
+
+def _load_urdf(path: Path):
+    import yourdfpy
+
+    if not path.is_file():
+        raise RobotError(f"URDF file not found: {path}")
+    # yourdfpy logs a warning per unknown attribute (dynamics, gazebo tags); they are harmless.
+    logger = logging.getLogger("yourdfpy")
+    level = logger.level
+    logger.setLevel(logging.ERROR)
+    try:
+        return yourdfpy.URDF.load(
+            str(path),
+            build_scene_graph=False,
+            load_meshes=False,
+            load_collision_meshes=False,
+            build_collision_scene_graph=False,
+        )
+    except Exception as exc:  # yourdfpy/lxml raise many types for a broken file
+        raise RobotError(f"cannot read URDF file {path}: {exc}") from None
+    finally:
+        logger.setLevel(level)
+
+
+def read_chain(path: str | Path, base_link: str | None = None, ee_link: str | None = None) -> Chain:
+    """Extract the revolute chain ``base_link`` -> ``ee_link`` from a URDF file.
+
+    ``base_link`` defaults to the tree's root and ``ee_link`` to its only leaf; where either is
+    ambiguous the error lists the candidates. Fixed joints are folded into the transforms;
+    prismatic, floating and planar joints, and mimic joints inside the chain, are rejected.
+    """
+    path = Path(path)
+    urdf = _load_urdf(path)
+    robot = urdf.robot
+    links = [link.name for link in robot.links]
+    if not links:
+        raise RobotError(f"URDF file {path} has no links")
+    joint_of_child = {}
+    children: dict[str, list] = {name: [] for name in links}
+    for joint in robot.joints:
+        if joint.child in joint_of_child:
+            raise RobotError(f"link {joint.child!r} has two parent joints in {path}")
+        joint_of_child[joint.child] = joint
+        children.setdefault(joint.parent, []).append(joint.child)
+
+    roots = [name for name in links if name not in joint_of_child]
+    if base_link is None:
+        if len(roots) != 1:
+            raise RobotError(f"{path} has several root links {roots}; pass base_link=")
+        base_link = roots[0]
+    elif base_link not in children:
+        raise RobotError(f"base_link {base_link!r} is not a link of {path}; links: {links}")
+
+    below: list[str] = []
+    stack = [base_link]
+    while stack:
+        link = stack.pop()
+        below.append(link)
+        stack.extend(children.get(link, []))
+    if ee_link is None:
+        leaves = [name for name in below if not children.get(name)]
+        if len(leaves) != 1:
+            raise RobotError(
+                f"the end effector below {base_link!r} in {path} is ambiguous; "
+                f"pass ee_link= (candidate leaf links: {sorted(leaves)})"
+            )
+        ee_link = leaves[0]
+    elif ee_link not in children:
+        raise RobotError(f"ee_link {ee_link!r} is not a link of {path}; links: {links}")
+    elif ee_link not in below:
+        raise RobotError(f"ee_link {ee_link!r} is not below base_link {base_link!r} in {path}")
+    if ee_link == base_link:
+        raise RobotError(f"ee_link and base_link are the same link {ee_link!r}")
+
+    path_joints = []
+    link = ee_link
+    while link != base_link:
+        joint = joint_of_child[link]
+        path_joints.append(joint)
+        link = joint.parent
+    path_joints.reverse()
+
+    joints: list[ChainJoint] = []
+    T_acc = np.eye(4)
+    for joint in path_joints:
+        origin = np.eye(4) if joint.origin is None else np.asarray(joint.origin, dtype=np.float64)
+        if joint.type == "fixed":
+            T_acc = T_acc @ origin
+            continue
+        if joint.type not in _REVOLUTE:
+            raise RobotError(
+                f"joint {joint.name!r} between {base_link!r} and {ee_link!r} is {joint.type}; "
+                "ggik handles chains of revolute (and continuous) joints only"
+            )
+        if getattr(joint, "mimic", None) is not None:
+            raise RobotError(
+                f"joint {joint.name!r} mimics {joint.mimic.joint!r}; mimic joints inside the "
+                "chain are not supported"
+            )
+        axis = np.array([1.0, 0.0, 0.0]) if joint.axis is None else np.asarray(joint.axis, float)
+        norm = np.linalg.norm(axis)
+        if not np.isfinite(norm) or norm < 1e-12:
+            raise RobotError(f"joint {joint.name!r} has a zero rotation axis")
+        lower, upper = -math.pi, math.pi
+        if joint.type == "revolute" and joint.limit is not None:
+            if joint.limit.lower is not None and joint.limit.upper is not None:
+                lower, upper = float(joint.limit.lower), float(joint.limit.upper)
+        if not lower < upper:
+            raise RobotError(f"joint {joint.name!r} has empty limits [{lower}, {upper}]")
+        joints.append(ChainJoint(joint.name, T_acc @ origin, axis / norm, lower, upper))
+        T_acc = np.eye(4)
+    if not joints:
+        raise RobotError(f"no revolute joint between {base_link!r} and {ee_link!r} in {path}")
+    return Chain(
+        name=robot.name or path.stem,
+        base_link=base_link,
+        ee_link=ee_link,
+        joints=tuple(joints),
+        T_last_ee=T_acc,
+    )
