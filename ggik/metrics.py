@@ -1,0 +1,53 @@
+"""Pose errors and success criteria: the one place where units are decided.
+
+Errors are computed in SI units (metres, radians); names carry the unit when it is not SI.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+__all__ = ["pose_errors", "position_error", "rotation_error", "is_success", "M_TO_MM", "RAD_TO_DEG"]
+
+M_TO_MM = 1000.0
+RAD_TO_DEG = 180.0 / math.pi
+
+
+def position_error(T_a: torch.Tensor, T_b: torch.Tensor) -> torch.Tensor:
+    """(..., 4, 4) x (..., 4, 4) -> (...) Euclidean distance of the translations, metres."""
+    return torch.linalg.vector_norm(T_a[..., :3, 3] - T_b[..., :3, 3], dim=-1)
+
+
+def rotation_error(T_a: torch.Tensor, T_b: torch.Tensor) -> torch.Tensor:
+    """(..., 4, 4) x (..., 4, 4) -> (...) geodesic angle between the rotations, radians.
+
+    arccos((tr(R_aᵀ R_b) − 1) / 2), computed as atan2(‖skew part‖, cos part) so that it stays
+    accurate near 0 and π (arccos loses half the digits at small angles).
+    """
+    R = T_a[..., :3, :3].transpose(-1, -2) @ T_b[..., :3, :3]
+    cos = (R.diagonal(dim1=-2, dim2=-1).sum(-1) - 1) / 2
+    skew = torch.stack(
+        [R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]], -1
+    )
+    sin = torch.linalg.vector_norm(skew, dim=-1) / 2
+    return torch.atan2(sin, cos)
+
+
+def pose_errors(T_pred: torch.Tensor, T_goal: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Position error (metres) and rotation error (radians) of predicted poses, broadcast."""
+    return position_error(T_pred, T_goal), rotation_error(T_pred, T_goal)
+
+
+def is_success(
+    position_error_m: torch.Tensor,
+    rotation_error_rad: torch.Tensor,
+    pos_tol_mm: float = 10.0,
+    rot_tol_deg: float = 1.0,
+) -> torch.Tensor:
+    """Within ``pos_tol_mm`` millimetres and ``rot_tol_deg`` degrees (raw default: 1 cm, 1°;
+    the refined criterion of the paper's protocol is 1 mm, 0.1°)."""
+    return (position_error_m * M_TO_MM <= pos_tol_mm) & (
+        rotation_error_rad * RAD_TO_DEG <= rot_tol_deg
+    )
