@@ -1,0 +1,309 @@
+r"""Batched Levenberg–Marquardt polish of IK configurations inside the joint limits.
+
+Each configuration is refined on its own (no coupling between samples), so a set of diverse
+approximate solutions becomes a set of exact, still diverse, solutions. The residual of a
+configuration q for a goal (R_g, t_g), in the canonical frame F0, is
+
+.. math:: e(q) = \begin{bmatrix} t_g - t(q) \\ w \, \log(R_g R(q)^\top)^\vee \end{bmatrix}
+          \in \mathbb{R}^6,
+
+with the geometric Jacobian :math:`J_i = [z_i \times (p_{ee} - p_i);\ z_i]` of revolute joint i
+(origin :math:`p_i`, unit axis :math:`z_i`), so :math:`e(q + \delta) \approx e(q) - J\delta`.
+One step solves :math:`(J_f^\top J_f + \lambda I)\,\delta = J_f^\top e` where :math:`J_f` has the
+columns of joints that sit on a limit and are pushed outwards by the gradient zeroed (an active
+set), and projects :math:`q + \delta` onto the joint-limit box. A step is kept only when it
+lowers :math:`\lVert e \rVert^2`; then :math:`\lambda` shrinks, otherwise it grows. A sample
+stops when it meets the tolerances, when :math:`\lambda` exceeds ``max_damping`` (no descent
+left: a local minimum or a limit corner), or after ``max_iters`` steps. All arithmetic is in
+float64, whatever the input dtype.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+
+from ..metrics import pose_errors
+from ._goals import check_goals
+from .solution import REFINED_TOL, IKSolution, sort_solutions
+
+__all__ = [
+    "RefineResult",
+    "refine",
+    "random_restart_ik",
+    "so3_log",
+    "geometric_jacobian",
+    "DEFAULT_POS_TOL",
+    "DEFAULT_ROT_TOL",
+]
+
+# Well below the refined success criterion (1 mm, 0.1° = 1.75e-3 rad), so that a converged
+# sample is a success with a wide margin and float32 round-off of the result cannot undo it.
+DEFAULT_POS_TOL = 1e-5  # metres
+DEFAULT_ROT_TOL = 1e-4  # radians
+
+
+@dataclass
+class RefineResult:
+    """Output of :func:`refine`; shapes follow the input ``q`` (..., dof).
+
+    Attributes:
+        q: (..., dof) refined joint angles inside the limits, input dtype.
+        position_error: (...) metres.  rotation_error: (...) radians.
+        converged: (...) bool, within ``pos_tol`` and ``rot_tol``.
+        iterations: (...) long, steps taken by each sample (accepted or not).
+    """
+
+    q: torch.Tensor
+    position_error: torch.Tensor
+    rotation_error: torch.Tensor
+    converged: torch.Tensor
+    iterations: torch.Tensor
+
+
+def so3_log(R: torch.Tensor) -> torch.Tensor:
+    """(..., 3, 3) rotations -> (..., 3) rotation vectors (axis · angle, angle in [0, π]).
+
+    Stable near 0 (series of θ / (2 sin θ)) and near π (axis from the symmetric part, where the
+    skew part vanishes).
+    """
+    skew = torch.stack(
+        [R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]], -1
+    )
+    cos = ((R.diagonal(dim1=-2, dim2=-1).sum(-1) - 1) / 2).clamp(-1.0, 1.0)
+    sin = torch.linalg.vector_norm(skew, dim=-1) / 2
+    theta = torch.atan2(sin, cos)
+    small = sin < 1e-6
+    factor = torch.where(
+        small, 0.5 + theta**2 / 12, theta / (2 * torch.where(small, torch.ones_like(sin), sin))
+    )
+    generic = factor.unsqueeze(-1) * skew
+
+    # Near π: (R + Rᵀ)/2 = cos·I + (1 − cos)·a aᵀ; take the best-conditioned column of a aᵀ.
+    sym = (R + R.transpose(-1, -2)) / 2
+    eye = torch.eye(3, dtype=R.dtype, device=R.device)
+    aat = (sym - cos[..., None, None] * eye) / (1 - cos).clamp_min(1e-12)[..., None, None]
+    diag = aat.diagonal(dim1=-2, dim2=-1)
+    j = diag.argmax(-1, keepdim=True)
+    col = torch.gather(aat, -1, j.unsqueeze(-2).expand(aat.shape[:-1] + (1,))).squeeze(-1)
+    axis = col / torch.gather(diag, -1, j).clamp_min(1e-12).sqrt()
+    sign = torch.where((axis * skew).sum(-1, keepdim=True) < 0, -1.0, 1.0).to(R.dtype)
+    near_pi = theta.unsqueeze(-1) * sign * axis
+    return torch.where((cos < -0.9).unsqueeze(-1), near_pi, generic)
+
+
+def geometric_jacobian(origins: torch.Tensor, zs: torch.Tensor) -> torch.Tensor:
+    """Geometric Jacobian of a revolute chain from its frames.
+
+    Args:
+        origins, zs: (..., dof+1, 3) origins and unit z axes of the joint frames F0..F(n-1) and
+            the end-effector frame Fn, as returned by :meth:`ggik.Robot.frames`.
+    Returns:
+        (..., 6, dof): rows 0-2 linear velocity of the end-effector origin, rows 3-5 angular
+        velocity, both in the frame the inputs are expressed in, per unit joint rate.
+    """
+    p_ee = origins[..., -1:, :]
+    z = zs[..., :-1, :]
+    linear = torch.linalg.cross(z, p_ee - origins[..., :-1, :], dim=-1)
+    return torch.cat([linear, z], -1).transpose(-1, -2)
+
+
+def _residual(R, t, R_goal, t_goal, rot_weight):
+    e_pos = t_goal - t
+    e_rot = so3_log(R_goal @ R.transpose(-1, -2))
+    return torch.cat([e_pos, rot_weight * e_rot], -1)
+
+
+def _chain(robot, q):
+    # One pass along the chain gives the end-effector pose and every frame (for the Jacobian).
+    return robot._chain(q, keep_frames=True)
+
+
+def _lm(robot, q, R_goal, t_goal, lower, upper, *, max_iters, pos_tol, rot_tol, damping,
+        max_damping, rot_weight):  # fmt: skip
+    """Core loop on flat float64 tensors: q (M, n), R_goal (M, 3, 3), t_goal (M, 3)."""
+    M, n = q.shape
+    R, t, origins, zs = _chain(robot, q)
+    e = _residual(R, t, R_goal, t_goal, rot_weight)
+    cost = (e * e).sum(-1)
+    lam = torch.full((M,), float(damping), dtype=q.dtype, device=q.device)
+    iterations = torch.zeros(M, dtype=torch.long, device=q.device)
+    eye = torch.eye(n, dtype=q.dtype, device=q.device)
+    edge = 1e-10  # a joint this close to a limit counts as on it
+    # A joint whose range spans a full turn has no blocking limit: q and q ± 2π are the same
+    # pose, so it wraps around instead of sticking (the UR10's elbow at ±π).
+    period_ok = (upper - lower) >= 2 * math.pi - 1e-9
+
+    def done_mask():
+        pos_ok = torch.linalg.vector_norm(e[:, :3], dim=-1) <= pos_tol
+        rot_ok = torch.linalg.vector_norm(e[:, 3:], dim=-1) <= rot_tol * rot_weight
+        return (pos_ok & rot_ok) | (lam > max_damping)
+
+    for _ in range(max_iters):
+        idx = torch.nonzero(~done_mask()).flatten()
+        if idx.numel() == 0:
+            break
+        qa, ea, lama = q[idx], e[idx], lam[idx]
+        J = geometric_jacobian(origins[idx], zs[idx])
+        J[:, 3:] *= rot_weight
+        g = (J.transpose(-1, -2) @ ea.unsqueeze(-1)).squeeze(-1)  # descent direction in q
+        blocked = ((qa <= lower + edge) & (g < 0)) | ((qa >= upper - edge) & (g > 0))
+        blocked &= ~period_ok
+        Jf = J * (~blocked).to(J.dtype).unsqueeze(-2)
+        H = Jf.transpose(-1, -2) @ Jf + lama[:, None, None] * eye
+        rhs = (Jf.transpose(-1, -2) @ ea.unsqueeze(-1)).squeeze(-1)
+        dq = torch.linalg.solve(H, rhs)
+        q_new = _project(qa + dq, lower, upper, period_ok)
+        R_n, t_n, o_n, z_n = _chain(robot, q_new)
+        e_n = _residual(R_n, t_n, R_goal[idx], t_goal[idx], rot_weight)
+        cost_n = (e_n * e_n).sum(-1)
+        accept = cost_n < cost[idx]
+        a1, a2, a3 = accept[:, None], accept[:, None, None], accept[:, None, None]
+        q[idx] = torch.where(a1, q_new, qa)
+        e[idx] = torch.where(a1, e_n, ea)
+        cost[idx] = torch.where(accept, cost_n, cost[idx])
+        origins[idx] = torch.where(a2, o_n, origins[idx])
+        zs[idx] = torch.where(a3, z_n, zs[idx])
+        lam[idx] = torch.where(accept, (lama / 3).clamp_min(1e-12), lama * 4)
+        iterations[idx] += 1
+    return q, iterations
+
+
+def _project(q, lower, upper, period_ok):
+    """Bring q into the box: joints with a full turn of range wrap by 2π, others clamp."""
+    two_pi = 2 * math.pi
+    below = (lower - q).clamp_min(0)
+    above = (q - upper).clamp_min(0)
+    wrapped = q + two_pi * torch.ceil(below / two_pi) - two_pi * torch.ceil(above / two_pi)
+    return torch.where(period_ok, wrapped, q).clamp(lower, upper)
+
+
+def _broadcast_goals(q: torch.Tensor, T_goal: torch.Tensor) -> torch.Tensor:
+    # (..., 4, 4) per configuration, or one goal per row of samples: q (B, S, n), T (B, 4, 4).
+    if T_goal.ndim == q.ndim:
+        T_goal = T_goal.unsqueeze(-3)
+    elif T_goal.ndim != q.ndim + 1:
+        raise ValueError(
+            f"T_goal of shape {tuple(T_goal.shape)} does not match q of shape {tuple(q.shape)}: "
+            "use (..., 4, 4) per configuration or (B, 4, 4) for q (B, S, dof)"
+        )
+    try:
+        return T_goal.expand(q.shape[:-1] + (4, 4))
+    except RuntimeError:
+        raise ValueError(
+            f"T_goal of shape {tuple(T_goal.shape)} does not broadcast with q {tuple(q.shape)}"
+        ) from None
+
+
+def refine(
+    robot,
+    q: torch.Tensor,
+    T_goal: torch.Tensor,
+    *,
+    max_iters: int = 100,
+    pos_tol: float = DEFAULT_POS_TOL,
+    rot_tol: float = DEFAULT_ROT_TOL,
+    damping: float = 1e-2,
+    max_damping: float = 1e8,
+    rot_weight: float = 1.0,
+) -> RefineResult:
+    """Polish configurations towards their goals, staying inside the joint limits.
+
+    Args:
+        robot: a :class:`ggik.Robot`.
+        q: (..., dof) starting configurations (clamped into the limits first), radians.
+        T_goal: goals in the robot's base frame, either (..., 4, 4) matching ``q``'s leading
+            dimensions or, for ``q`` (B, S, dof), (B, 4, 4): one goal per row of samples.
+        max_iters: most steps per sample.
+        pos_tol, rot_tol: a sample stops once within both (metres, radians).
+        damping: initial λ (units of JᵀJ, m²); max_damping: a sample whose λ grows past this
+            has no descent step left and stops.
+        rot_weight: metres per radian in the residual (1: one radian counts like one metre).
+    Returns:
+        :class:`RefineResult` with shapes (..., dof) and (...), on ``q``'s device and dtype.
+    """
+    q = robot.check_q(q)
+    if max_iters < 0 or pos_tol <= 0 or rot_tol <= 0 or damping <= 0 or rot_weight <= 0:
+        raise ValueError(
+            "refine needs max_iters >= 0 and positive pos_tol, rot_tol, damping, rot_weight"
+        )
+    T_goal = torch.as_tensor(T_goal).to(device=q.device)
+    T_goal = _broadcast_goals(q, T_goal)
+    shape = q.shape[:-1]
+    q64 = q.detach().reshape(-1, robot.dof).to(torch.float64)
+    T64 = robot.canonical_from_base(T_goal.detach().reshape(-1, 4, 4).to(torch.float64))
+    lower = robot.lower.to(q64)
+    upper = robot.upper.to(q64)
+    q64 = _project(q64, lower, upper, (upper - lower) >= 2 * math.pi - 1e-9).contiguous()
+    if q64.shape[0] == 0:
+        iterations = torch.zeros(0, dtype=torch.long, device=q.device)
+    else:
+        q64, iterations = _lm(
+            robot,
+            q64,
+            T64[:, :3, :3].contiguous(),
+            T64[:, :3, 3].contiguous(),
+            lower,
+            upper,
+            max_iters=max_iters,
+            pos_tol=pos_tol,
+            rot_tol=rot_tol,
+            damping=damping,
+            max_damping=max_damping,
+            rot_weight=rot_weight,
+        )
+    pos_err, rot_err = pose_errors(robot.fk_canonical(q64), T64)
+    return RefineResult(
+        q=q64.to(q.dtype).reshape(shape + (robot.dof,)),
+        position_error=pos_err.to(q.dtype).reshape(shape),
+        rotation_error=rot_err.to(q.dtype).reshape(shape),
+        converged=((pos_err <= pos_tol) & (rot_err <= rot_tol)).reshape(shape),
+        iterations=iterations.reshape(shape),
+    )
+
+
+def random_restart_ik(
+    robot,
+    T_goal,
+    num_samples: int = 32,
+    *,
+    k: int | None = None,
+    generator: torch.Generator | None = None,
+    max_iters: int = 100,
+    pos_tol: float = DEFAULT_POS_TOL,
+    rot_tol: float = DEFAULT_ROT_TOL,
+) -> IKSolution:
+    """The numerical baseline: :func:`refine` from ``num_samples`` uniformly random starts.
+
+    Args:
+        robot: a :class:`ggik.Robot`.
+        T_goal: (4, 4) or (B, 4, 4) goals in the base frame.
+        num_samples: random starts per goal (drawn on the CPU from ``generator``).
+        k: keep the best ``k`` per goal (all when None).
+    Returns:
+        :class:`IKSolution` (B, S) sorted best first, success at 1 mm / 0.1°, float64 tensors
+        on the robot's device.
+    """
+    if num_samples < 1 or (k is not None and not 1 <= k <= num_samples):
+        raise ValueError(f"need num_samples >= 1 and 1 <= k <= num_samples, got {num_samples}, {k}")
+    T_goal, _ = check_goals(T_goal, dtype=torch.float64)
+    device = robot.lower.device
+    T_goal = T_goal.to(device)
+    B = T_goal.shape[0]
+    u = torch.rand(B, num_samples, robot.dof, generator=generator, dtype=torch.float64)
+    lower, upper = robot.lower.to(u), robot.upper.to(u)
+    q0 = (lower + u * (upper - lower)).to(device)
+    res = refine(robot, q0, T_goal, max_iters=max_iters, pos_tol=pos_tol, rot_tol=rot_tol)
+    T_ee = robot.fk(res.q)
+    return sort_solutions(
+        res.q,
+        T_ee,
+        res.position_error,
+        res.rotation_error,
+        robot.within_limits(res.q),
+        REFINED_TOL,
+        refined=True,
+        k=k,
+    )

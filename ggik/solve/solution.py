@@ -1,0 +1,139 @@
+"""The result type shared by the learned solver and the numerical baseline."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+from ..metrics import M_TO_MM, RAD_TO_DEG, is_success
+
+__all__ = ["IKSolution", "RAW_TOL", "REFINED_TOL", "sort_solutions"]
+
+# Success criteria of the paper's protocol as (millimetres, degrees).
+RAW_TOL = (10.0, 1.0)
+REFINED_TOL = (1.0, 0.1)
+
+
+@dataclass
+class IKSolution:
+    """Solutions for B goals, S per goal, sorted best first.
+
+    Attributes:
+        q: (B, S, dof) joint angles, radians.
+        position_error: (B, S) ‖t_ee − t_goal‖, metres.
+        rotation_error: (B, S) geodesic angle between R_ee and R_goal, radians.
+        success: (B, S) bool, within ``tolerance``.
+        within_limits: (B, S) bool, every joint inside the robot's limits.
+        T_ee: (B, S, 4, 4) poses of the end effector in the base frame reached by ``q``.
+        tolerance: (millimetres, degrees) of the success criterion used: 1 cm / 1° for raw
+            samples, 1 mm / 0.1° after refinement (the paper's protocol).
+        refined: whether the samples were polished by :func:`ggik.solve.refine`.
+
+    Order: by the score max(pos_mm / tol_mm, rot_deg / tol_deg), so successes (score ≤ 1) come
+    first and the closest solution is ``q[:, 0]``.
+    """
+
+    q: torch.Tensor
+    position_error: torch.Tensor
+    rotation_error: torch.Tensor
+    success: torch.Tensor
+    within_limits: torch.Tensor
+    T_ee: torch.Tensor
+    tolerance: tuple[float, float]
+    refined: bool
+
+    @property
+    def num_goals(self) -> int:
+        return self.q.shape[0]
+
+    @property
+    def num_solutions(self) -> int:
+        return self.q.shape[1]
+
+    @property
+    def any_success(self) -> torch.Tensor:
+        """(B,) bool: at least one solution of the goal meets the tolerance."""
+        return self.success.any(-1)
+
+    @property
+    def position_error_mm(self) -> torch.Tensor:
+        return self.position_error * M_TO_MM
+
+    @property
+    def rotation_error_deg(self) -> torch.Tensor:
+        return self.rotation_error * RAD_TO_DEG
+
+    def __getitem__(self, goal) -> IKSolution:
+        """Select goals (an int keeps a leading dimension of 1)."""
+        if isinstance(goal, int):
+            goal = slice(goal, goal + 1 if goal != -1 else None)
+        return IKSolution(
+            q=self.q[goal],
+            position_error=self.position_error[goal],
+            rotation_error=self.rotation_error[goal],
+            success=self.success[goal],
+            within_limits=self.within_limits[goal],
+            T_ee=self.T_ee[goal],
+            tolerance=self.tolerance,
+            refined=self.refined,
+        )
+
+    def cpu(self) -> IKSolution:
+        return IKSolution(
+            q=self.q.cpu(),
+            position_error=self.position_error.cpu(),
+            rotation_error=self.rotation_error.cpu(),
+            success=self.success.cpu(),
+            within_limits=self.within_limits.cpu(),
+            T_ee=self.T_ee.cpu(),
+            tolerance=self.tolerance,
+            refined=self.refined,
+        )
+
+
+def sort_solutions(
+    q: torch.Tensor,
+    T_ee: torch.Tensor,
+    position_error: torch.Tensor,
+    rotation_error: torch.Tensor,
+    within_limits: torch.Tensor,
+    tolerance: tuple[float, float],
+    refined: bool,
+    k: int | None = None,
+    out_dtype: torch.dtype | None = None,
+) -> IKSolution:
+    """Sort each goal's samples best first, keep the best ``k`` and build an :class:`IKSolution`.
+
+    Args:
+        q: (B, L, dof); T_ee: (B, L, 4, 4); position_error, rotation_error, within_limits: (B, L).
+        k: number to keep (all when None).
+        out_dtype: floating dtype of the returned tensors (default: that of ``q``).
+    """
+    tol_mm, tol_deg = tolerance
+    score = torch.maximum(
+        position_error * (M_TO_MM / tol_mm), rotation_error * (RAD_TO_DEG / tol_deg)
+    )
+    # NaN (a degenerate sample) sorts last instead of poisoning the order.
+    score = torch.nan_to_num(score, nan=float("inf"))
+    order = torch.sort(score, dim=-1, stable=True).indices
+    if k is not None:
+        order = order[:, :k]
+
+    def take(x):
+        idx = order.reshape(order.shape + (1,) * (x.ndim - 2)).expand(order.shape + x.shape[2:])
+        return torch.gather(x, 1, idx)
+
+    dtype = out_dtype or q.dtype
+    position_error, rotation_error = take(position_error), take(rotation_error)
+    success = is_success(position_error, rotation_error, tol_mm, tol_deg)
+    return IKSolution(
+        q=take(q).to(dtype),
+        position_error=position_error.to(dtype),
+        rotation_error=rotation_error.to(dtype),
+        success=success,
+        within_limits=take(within_limits),
+        T_ee=take(T_ee).to(dtype),
+        tolerance=tuple(tolerance),
+        refined=refined,
+    )

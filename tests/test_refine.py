@@ -1,0 +1,161 @@
+"""The Levenberg–Marquardt polish and the random-restart baseline."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+import ggik
+from ggik.metrics import pose_errors
+from ggik.solve import GoalError, random_restart_ik, refine
+from ggik.solve.refine import geometric_jacobian, so3_log
+
+ROBOTS = ggik.list_robots()
+
+
+@pytest.fixture(scope="module")
+def robots():
+    return {name: ggik.load_robot(name).double() for name in ROBOTS}
+
+
+def _rodrigues(w: torch.Tensor) -> torch.Tensor:
+    theta = torch.linalg.vector_norm(w, dim=-1, keepdim=True)[..., None]
+    K = torch.zeros(w.shape[:-1] + (3, 3), dtype=w.dtype)
+    K[..., 0, 1], K[..., 0, 2], K[..., 1, 2] = -w[..., 2], w[..., 1], -w[..., 0]
+    K = K - K.transpose(-1, -2)
+    eye = torch.eye(3, dtype=w.dtype)
+    theta_safe = theta.clamp_min(1e-300)
+    return eye + torch.sin(theta) / theta_safe * K + (1 - torch.cos(theta)) / theta_safe**2 * K @ K
+
+
+def test_so3_log_inverts_exp_near_zero_generic_and_pi():
+    g = torch.Generator().manual_seed(3)
+    axis = torch.randn(300, 3, generator=g, dtype=torch.float64)
+    axis = axis / axis.norm(dim=-1, keepdim=True)
+    angle = torch.cat(
+        [
+            torch.rand(100, generator=g, dtype=torch.float64) * 1e-7,
+            torch.rand(100, generator=g, dtype=torch.float64) * math.pi,
+            math.pi - torch.rand(100, generator=g, dtype=torch.float64) * 1e-3,
+        ]
+    )
+    w = axis * angle[:, None]
+    torch.testing.assert_close(so3_log(_rodrigues(w)), w, atol=1e-9, rtol=0)
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_geometric_jacobian_matches_autograd(robots, name):
+    robot = robots[name]
+    q = robot.sample(3, torch.Generator().manual_seed(1))
+    for qi in q:
+        origins, zs = robot.frames(qi)
+        J = geometric_jacobian(origins, zs)
+        dT = torch.autograd.functional.jacobian(robot.fk_canonical, qi)  # (4, 4, dof)
+        R = robot.fk_canonical(qi)[:3, :3]
+        # angular velocity: vee(dR/dq_i Rᵀ)
+        W = torch.einsum("abi,cb->iac", dT[:3, :3], R)
+        omega = torch.stack([W[:, 2, 1], W[:, 0, 2], W[:, 1, 0]], -1).T
+        torch.testing.assert_close(J[:3], dT[:3, 3], atol=1e-12, rtol=0)
+        torch.testing.assert_close(J[3:], omega, atol=1e-12, rtol=0)
+
+
+def test_random_restarts_solve_random_reachable_goals(robots):
+    """≥ 99.5 % of random reachable goals solved within 1 mm / 0.1° from random starts."""
+    solved, total = 0, 0
+    for i, name in enumerate(ROBOTS):
+        robot = robots[name]
+        g = torch.Generator().manual_seed(100 + i)
+        T_goal = robot.fk(robot.sample(40, g))
+        sol = random_restart_ik(robot, T_goal, num_samples=32, generator=g)
+        assert sol.q.shape == (40, 32, robot.dof)
+        assert bool(sol.within_limits.all())
+        solved += int(sol.any_success.sum())
+        total += 40
+        # the reported errors are those of the returned configurations
+        pos, rot = pose_errors(robot.fk(sol.q), T_goal[:, None])
+        torch.testing.assert_close(sol.position_error, pos)
+        torch.testing.assert_close(sol.rotation_error, rot)
+    assert solved / total >= 0.995, f"solved {solved} of {total}"
+
+
+@pytest.mark.parametrize("name", ["panda", "lwa4p", "ur10"])
+def test_refine_respects_joint_limits_and_converges_from_nearby(robots, name):
+    robot = robots[name]
+    g = torch.Generator().manual_seed(7)
+    q_true = robot.sample(64, g)
+    T_goal = robot.fk(q_true)
+    # start near the answer but pushed partly outside the limits
+    q0 = q_true + 0.3 * torch.randn(q_true.shape, generator=g, dtype=torch.float64)
+    q0[:8] = robot.upper + 0.5
+    res = refine(robot, q0, T_goal)
+    assert bool(robot.within_limits(res.q, tol=0).all())
+    assert res.converged[8:].float().mean() >= 0.9
+    conv = res.converged
+    assert bool((res.position_error[conv] <= 1e-5).all())
+    assert bool((res.rotation_error[conv] <= 1e-4).all())
+    pos, rot = pose_errors(robot.fk(res.q), T_goal)
+    torch.testing.assert_close(res.position_error, pos)
+    torch.testing.assert_close(res.rotation_error, rot)
+
+
+def test_wide_joints_wrap_instead_of_sticking(robots):
+    # The UR10's elbow spans exactly ±π: a start at +π must be able to continue to −π + ε.
+    robot = robots["ur10"]
+    q_true = torch.tensor([0.3, -1.0, -math.pi + 0.2, 0.5, 1.0, -0.4], dtype=torch.float64)
+    q0 = q_true.clone()
+    q0[2] = math.pi - 0.1
+    res = refine(robot, q0, robot.fk(q_true))
+    assert bool(res.converged)
+    assert bool(robot.within_limits(res.q, tol=0))
+
+
+def test_refine_batched_equals_single(robots):
+    robot = robots["kuka"]
+    g = torch.Generator().manual_seed(11)
+    T_goal = robot.fk(robot.sample(3, g))
+    q0 = robot.sample(15, g).reshape(3, 5, robot.dof)
+    batched = refine(robot, q0, T_goal)
+    for b in range(3):
+        for s in range(5):
+            single = refine(robot, q0[b, s], T_goal[b])
+            torch.testing.assert_close(batched.q[b, s], single.q, atol=1e-12, rtol=0)
+            assert int(batched.iterations[b, s]) == int(single.iterations)
+
+
+def test_refine_keeps_dtype_and_stops_at_once_when_exact():
+    robot = ggik.load_robot("panda")  # float32
+    q = robot.sample(4, torch.Generator().manual_seed(0))
+    T = robot.fk(q.double())
+    res = refine(robot, q, T)
+    assert res.q.dtype == torch.float32 and res.position_error.dtype == torch.float32
+    # float32 starting angles are ~1e-7 off; at most a step or two fixes that
+    assert int(res.iterations.max()) <= 2
+    assert bool(res.converged.all())
+
+
+def test_refine_unreachable_goal_returns_best_effort(robots):
+    robot = robots["panda"]
+    T = torch.eye(4, dtype=torch.float64)
+    T[0, 3] = 5.0
+    res = refine(robot, robot.sample(4), T.expand(4, 4, 4))
+    assert not bool(res.converged.any())
+    assert bool(torch.isfinite(res.q).all())
+    assert bool((res.position_error > 3.0).all())
+    sol = random_restart_ik(robot, T, num_samples=4)
+    assert sol.q.shape == (1, 4, 7) and not bool(sol.success.any())
+
+
+def test_bad_input_raises_clear_errors(robots):
+    robot = robots["panda"]
+    with pytest.raises(ValueError, match="shape"):
+        refine(robot, torch.zeros(3, 6), torch.eye(4))
+    with pytest.raises(ValueError, match="does not"):
+        refine(robot, torch.zeros(2, 3, 7), torch.eye(4).expand(5, 4, 4))
+    T = torch.eye(4)
+    T[0, 0] = float("nan")
+    with pytest.raises(GoalError, match="NaN"):
+        random_restart_ik(robot, T)
+    with pytest.raises(GoalError, match="rigid"):
+        random_restart_ik(robot, 2 * torch.eye(4))
