@@ -1,0 +1,262 @@
+"""The learned IK solver: Algorithm 1 of the paper, batched over goals and samples."""
+
+from __future__ import annotations
+
+import copy
+import weakref
+from importlib import resources
+from pathlib import Path
+
+import torch
+
+from ..metrics import pose_errors
+from ..robots import Robot, load_robot
+from ._goals import check_goals
+from .refine import refine as _refine
+from .solution import RAW_TOL, REFINED_TOL, IKSolution, sort_solutions
+
+__all__ = ["IKSolver", "CheckpointError", "PRETRAINED_NAME", "pretrained_path"]
+
+PRETRAINED_NAME = "ggik_five_robots.ckpt"
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that is missing, unreadable, or not a ggik model (the message says why)."""
+
+
+def pretrained_path() -> Path:
+    """Where the checkpoint shipped with the package lives (it may be absent)."""
+    return Path(str(resources.files("ggik") / "pretrained" / PRETRAINED_NAME))
+
+
+def _load_checkpoint(path: str | Path, map_location):
+    """Load a GGIK Lightning checkpoint with one clear error per failure mode."""
+    path = Path(path).expanduser()
+    if not path.is_file():
+        raise CheckpointError(f"checkpoint {str(path)!r} does not exist (or is not a file)")
+    try:
+        raw = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as exc:  # truncated files, wrong formats: all unreadable to us
+        raise CheckpointError(
+            f"checkpoint {str(path)!r} is corrupt or not a PyTorch file ({type(exc).__name__}: "
+            f"{exc})"
+        ) from None
+    if not isinstance(raw, dict) or "state_dict" not in raw or "hyper_parameters" not in raw:
+        keys = sorted(raw)[:8] if isinstance(raw, dict) else type(raw).__name__
+        raise CheckpointError(
+            f"checkpoint {str(path)!r} is not a ggik Lightning checkpoint (it needs "
+            f"'state_dict' and 'hyper_parameters'; found {keys})"
+        )
+    del raw
+    from ..training import GGIK
+
+    try:
+        return GGIK.load_from_checkpoint(path, map_location=map_location)
+    except CheckpointError:
+        raise
+    except Exception as exc:
+        raise CheckpointError(
+            f"checkpoint {str(path)!r} does not fit this version of ggik "
+            f"({type(exc).__name__}: {exc})"
+        ) from None
+
+
+class IKSolver:
+    """Sample many IK solutions per goal with a trained GGIK model.
+
+    Args:
+        model: a :class:`ggik.GGIK` LightningModule (its ``.cvae`` is used) or a
+            :class:`ggik.models.CVAE`. The solver runs on the model's device and dtype; move
+            the model (``model.to("cuda")``) to solve on a GPU.
+
+    Example::
+
+        solver = ggik.IKSolver.from_checkpoint("last.ckpt")
+        sol = solver.solve(ggik.load_robot("panda"), T_goal, num_samples=32, refine=True)
+        best_q = sol.q[:, 0]
+    """
+
+    def __init__(self, model: torch.nn.Module):
+        cvae = getattr(model, "cvae", model)
+        if not isinstance(cvae, torch.nn.Module) or not callable(getattr(cvae, "sample", None)):
+            raise TypeError(
+                f"IKSolver needs a ggik.GGIK LightningModule or a ggik.models.CVAE, got "
+                f"{type(model).__name__}"
+            )
+        self.model = model
+        self.cvae = cvae
+        # Robots moved to the model's device, one copy per user robot (never mutate theirs).
+        self._moved: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+        self._by_name: dict[str, Robot] = {}
+
+    def __repr__(self) -> str:
+        return f"IKSolver(model={type(self.cvae).__name__}, device={self.device})"
+
+    @classmethod
+    def from_checkpoint(cls, path: str | Path, map_location=None) -> IKSolver:
+        """Load a solver from a GGIK Lightning checkpoint (``last.ckpt``, ``best.ckpt``).
+
+        Args:
+            map_location: where to put the weights (default: the CPU).
+        Raises:
+            CheckpointError: the file is missing, corrupt, or not a compatible ggik checkpoint.
+        """
+        model = _load_checkpoint(path, map_location if map_location is not None else "cpu")
+        model.eval()
+        return cls(model)
+
+    @classmethod
+    def pretrained(cls, map_location=None) -> IKSolver:
+        """The model shipped with the package (trained on the five built-in robots).
+
+        Raises:
+            CheckpointError: this installation ships no pretrained checkpoint.
+        """
+        path = pretrained_path()
+        if not path.is_file():
+            raise CheckpointError(
+                f"no pretrained checkpoint in this installation (expected {str(path)!r}); "
+                "train one with `python -m ggik.train` and use IKSolver.from_checkpoint(path)"
+            )
+        return cls.from_checkpoint(path, map_location)
+
+    @property
+    def device(self) -> torch.device:
+        p = next(self.cvae.parameters(), None)
+        return p.device if p is not None else torch.device("cpu")
+
+    @property
+    def dtype(self) -> torch.dtype:
+        p = next(self.cvae.parameters(), None)
+        return p.dtype if p is not None else torch.float32
+
+    def _robot_on_device(self, robot) -> Robot:
+        if isinstance(robot, str | Path):
+            key = str(robot)
+            if key not in self._by_name:
+                self._by_name[key] = load_robot(key)
+            robot = self._by_name[key]
+        if not isinstance(robot, Robot):
+            raise TypeError(f"robot must be a ggik.Robot, a built-in name or a URDF path, got "
+                            f"{type(robot).__name__}")  # fmt: skip
+        device = self.device
+        if robot.lower.device == device:
+            return robot
+        moved = self._moved.get(robot)
+        if moved is None or moved.lower.device != device:
+            moved = copy.deepcopy(robot).to(device)
+            self._moved[robot] = moved
+        return moved
+
+    @torch.no_grad()
+    def sample_configurations(
+        self,
+        robot: Robot,
+        T_goal: torch.Tensor,
+        num_samples: int,
+        generator: torch.Generator | None = None,
+        max_graphs_per_pass: int = 4096,
+    ) -> torch.Tensor:
+        """Raw samples, unsorted: partial graphs → CVAE samples → joint angles.
+
+        Args:
+            robot: a robot on the model's device.
+            T_goal: (B, 4, 4) validated base-frame goals on the model's device.
+            max_graphs_per_pass: goals are cut into chunks of at most this many
+                goals × samples graphs per model pass, to bound memory. With a ``generator``
+                each chunk starts from the same generator state, so a goal's samples do not
+                depend on which other goals it was solved with.
+        Returns:
+            q (B, L, dof) in the model's dtype.
+        """
+        from ..graph import joints_from_points, partial_graph, structure
+
+        B = T_goal.shape[0]
+        L = num_samples
+        N = structure(robot).num_nodes
+        goals_per_pass = max(1, max_graphs_per_pass // L)
+        state = generator.get_state() if generator is not None else None
+        qs = []
+        was_training = self.cvae.training
+        self.cvae.eval()
+        try:
+            for start in range(0, B, goals_per_pass):
+                T_chunk = T_goal[start : start + goals_per_pass]
+                if generator is not None:
+                    generator.set_state(state)
+                partial = partial_graph(robot, T_chunk, validate=False)
+                pos = self.cvae.sample(partial, L, generator=generator)  # (L, Bc * N, 3)
+                pos = pos.reshape(L, T_chunk.shape[0], N, 3).transpose(0, 1)
+                qs.append(joints_from_points(robot, pos, T_chunk.unsqueeze(1), validate=False))
+        finally:
+            self.cvae.train(was_training)
+        return torch.cat(qs, 0)
+
+    @torch.no_grad()
+    def solve(
+        self,
+        robot: Robot | str,
+        T_goal,
+        num_samples: int = 32,
+        k: int | None = None,
+        refine: bool = False,
+        generator: torch.Generator | None = None,
+        max_refine_iters: int = 100,
+        max_graphs_per_pass: int = 4096,
+    ) -> IKSolution:
+        """Algorithm 1: sample ``num_samples`` configurations per goal, keep the best ``k``.
+
+        Args:
+            robot: a :class:`ggik.Robot`, a built-in name or a URDF path (any serial revolute
+                arm, also one the model was not trained on).
+            T_goal: (4, 4) or (B, 4, 4) goal poses of the end effector in the robot's base
+                frame (tensor or array).
+            num_samples: samples L drawn per goal in one batched model pass.
+            k: solutions kept per goal, the best first (all L when None).
+            refine: polish every sample with :func:`ggik.solve.refine` (Levenberg–Marquardt
+                inside the joint limits) before sorting.
+            generator: a ``torch.Generator`` on the model's device for reproducible samples.
+            max_refine_iters: iteration cap of the refinement.
+            max_graphs_per_pass: memory bound, see :meth:`sample_configurations`.
+        Returns:
+            :class:`IKSolution` with ``q`` (B, S, dof), errors and ``success`` (B, S), sorted
+            best first, S = k or L, on the model's device. Success means within 1 cm and 1°
+            for raw samples and within 1 mm and 0.1° with ``refine=True``. Tensors are float64
+            when ``T_goal`` is float64, float32 otherwise. Unreachable goals give best-effort
+            solutions with ``success=False``.
+        Raises:
+            GoalError: a goal of the wrong shape, with NaN/inf, or not a rigid transform.
+            ValueError: num_samples < 1, or k outside 1..num_samples.
+        """
+        if not isinstance(num_samples, int) or num_samples < 1:
+            raise ValueError(f"num_samples must be a positive integer, got {num_samples!r}")
+        if k is not None and not (isinstance(k, int) and 1 <= k <= num_samples):
+            raise ValueError(f"k must be None or an integer in 1..{num_samples}, got {k!r}")
+        T_goal, _ = check_goals(T_goal)
+        out_dtype = torch.float64 if T_goal.dtype == torch.float64 else torch.float32
+        robot = self._robot_on_device(robot)
+        T_model = T_goal.to(device=self.device, dtype=self.dtype)
+        q = self.sample_configurations(
+            robot, T_model, num_samples, generator, max_graphs_per_pass=max_graphs_per_pass
+        )
+        # Errors and refinement in float64: raw float32 FK would blur errors below ~1e-6 m.
+        q64 = q.to(torch.float64)
+        T64 = T_goal.to(device=self.device, dtype=torch.float64)
+        # A degenerate point set can give NaN angles: start those from the middle of the range.
+        mid = ((robot.lower + robot.upper) / 2).to(q64)
+        q64 = torch.where(torch.isfinite(q64), q64, mid)
+        if refine:
+            q64 = _refine(robot, q64, T64, max_iters=max_refine_iters).q
+        T_ee = robot.fk(q64)
+        position_error, rotation_error = pose_errors(T_ee, T64.unsqueeze(1))
+        return sort_solutions(
+            q64,
+            T_ee,
+            position_error,
+            rotation_error,
+            robot.within_limits(q64, tol=1e-6),
+            REFINED_TOL if refine else RAW_TOL,
+            refined=refine,
+            k=k,
+            out_dtype=out_dtype,
+        )

@@ -1,0 +1,191 @@
+"""IKSolver (Algorithm 1), its validation, checkpoints and the ``python -m ggik.solve`` CLI."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+from torch import nn
+
+import ggik
+from ggik.graph import points
+from ggik.metrics import M_TO_MM, RAD_TO_DEG, pose_errors
+from ggik.solve import (
+    RAW_TOL,
+    REFINED_TOL,
+    CheckpointError,
+    GoalError,
+    IKSolver,
+    random_restart_ik,
+)
+from ggik.solve.solver import pretrained_path
+
+
+class OracleCVAE(nn.Module):
+    """A stand-in sampler that knows the answer: the point sets of numerical IK solutions of
+    each goal, plus Gaussian noise. It checks the solver's plumbing (graph order, reshapes,
+    joint recovery, sorting) independently of how well a learned model works."""
+
+    def __init__(self, robots, noise=1e-3):
+        super().__init__()
+        self.robots = {r.name: r for r in robots}
+        self.noise = noise
+        self.weight = nn.Parameter(torch.zeros(1))  # gives the solver a device and dtype
+
+    def sample(self, partial, num_samples, generator=None):
+        names = partial.robot_name if isinstance(partial.robot_name, list) else [partial.robot_name]
+        out = []
+        for b, name in enumerate(names):
+            robot = self.robots[name]
+            T = partial.T_goal[b].to(torch.float64)
+            g = torch.Generator().manual_seed(b)
+            sol = random_restart_ik(robot.double(), T, 2 * num_samples, generator=g)
+            # the converged restarts (sorted first), cycled; unreachable goals keep the best
+            num_ok = max(1, int(sol.success[0].sum()))
+            q = sol.q[0, torch.arange(num_samples) % num_ok]
+            out.append(points(robot.double(), q))  # (L, N, 3)
+        pos = torch.stack(out, 1)  # (L, B, N, 3)
+        pos = pos + self.noise * torch.randn(pos.shape, generator=generator, dtype=pos.dtype)
+        return pos.reshape(num_samples, -1, 3).to(self.weight.dtype)
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return ggik.load_robot("panda")
+
+
+@pytest.fixture(scope="module")
+def goals(panda):
+    g = torch.Generator().manual_seed(5)
+    return panda.fk(panda.sample(3, g).double())
+
+
+def _score(sol):
+    tol_mm, tol_deg = sol.tolerance
+    return torch.maximum(
+        sol.position_error * M_TO_MM / tol_mm, sol.rotation_error * RAD_TO_DEG / tol_deg
+    )
+
+
+def test_solve_shapes_sorting_and_flags(panda, goals):
+    solver = IKSolver(OracleCVAE([panda]))
+    sol = solver.solve(panda, goals, num_samples=8)
+    assert sol.q.shape == (3, 8, 7)
+    assert sol.position_error.shape == sol.rotation_error.shape == sol.success.shape == (3, 8)
+    assert sol.T_ee.shape == (3, 8, 4, 4)
+    assert sol.q.dtype == torch.float64  # follows the goals' dtype
+    assert sol.tolerance == RAW_TOL and not sol.refined
+    score = _score(sol)
+    assert bool((score[:, 1:] >= score[:, :-1]).all()), "not sorted best first"
+    pos, rot = pose_errors(panda.fk(sol.q), goals[:, None])
+    torch.testing.assert_close(sol.position_error, pos)
+    torch.testing.assert_close(sol.rotation_error, rot)
+    torch.testing.assert_close(sol.T_ee, panda.fk(sol.q))
+    expected = (pos * 1000 <= 10) & (rot * 180 / math.pi <= 1)
+    assert torch.equal(sol.success, expected)
+    # 1 mm point noise: the samples belong to their own goals, so most succeed at 1 cm / 1°
+    assert sol.success.float().mean() > 0.7
+    assert bool(sol.any_success.all())
+
+
+def test_solve_k_keeps_the_best(panda, goals):
+    solver = IKSolver(OracleCVAE([panda]))
+    full = solver.solve(panda, goals, num_samples=8, generator=torch.Generator().manual_seed(1))
+    best = solver.solve(
+        panda, goals, num_samples=8, k=3, generator=torch.Generator().manual_seed(1)
+    )
+    assert best.q.shape == (3, 3, 7)
+    torch.testing.assert_close(best.q, full.q[:, :3])
+    torch.testing.assert_close(best.position_error, full.position_error[:, :3])
+
+
+def test_solve_refined_meets_tight_tolerance_within_limits(panda, goals):
+    solver = IKSolver(OracleCVAE([panda], noise=5e-3))
+    sol = solver.solve(panda, goals.float(), num_samples=6, refine=True)
+    assert sol.refined and sol.tolerance == REFINED_TOL
+    assert sol.q.dtype == torch.float32
+    assert bool(sol.within_limits.all())
+    assert bool(panda.within_limits(sol.q.double(), tol=1e-6).all())
+    assert sol.success.float().mean() > 0.8
+    assert bool((sol.position_error[sol.success] <= 1e-3).all())
+
+
+def test_single_goal_gives_batch_of_one(panda, goals):
+    solver = IKSolver(OracleCVAE([panda]))
+    sol = solver.solve("panda", goals[0], num_samples=4)
+    assert sol.q.shape == (1, 4, 7)
+
+
+def _far_goals(robot):
+    T_far = torch.eye(4, dtype=torch.float64)
+    T_far[:3, 3] = torch.tensor([5.0, 0.0, 0.0])
+    # just outside the workspace: a stretched-out pose pushed 5 cm further out
+    q = torch.zeros(robot.dof, dtype=torch.float64)
+    q[3] = robot.upper[3].double()  # the Panda's elbow as straight as it goes
+    T_edge = robot.fk(q)
+    reach = T_edge[:3, 3] - robot.base_from_canonical(torch.eye(4, dtype=torch.float64))[:3, 3]
+    T_edge[:3, 3] += 0.05 * reach / reach.norm()
+    return torch.stack([T_far, T_edge])
+
+
+@pytest.mark.parametrize("refine", [False, True])
+def test_unreachable_goals_fail_gracefully(panda, refine):
+    solver = IKSolver(OracleCVAE([panda]))
+    T = _far_goals(panda)
+    sol = solver.solve(panda, T, num_samples=4, refine=refine)
+    assert sol.q.shape == (2, 4, 7)
+    assert not bool(sol.success[0].any())
+    assert bool((sol.position_error[0] > 3).all())
+    assert bool(torch.isfinite(sol.q).all()) and bool(torch.isfinite(sol.position_error).all())
+
+
+def test_bad_goals_raise_goal_error(panda, goals):
+    solver = IKSolver(OracleCVAE([panda]))
+    bad = goals.clone()
+    bad[1, 0, 3] = float("nan")
+    with pytest.raises(GoalError, match="NaN"):
+        solver.solve(panda, bad)
+    inf = goals.clone()
+    inf[0, 2, 2] = float("inf")
+    with pytest.raises(GoalError, match="NaN or inf"):
+        solver.solve(panda, inf)
+    sheared = goals.clone()
+    sheared[2, 0, 1] += 0.1
+    with pytest.raises(GoalError, match=r"T_goal\[2\] is not a rigid"):
+        solver.solve(panda, sheared)
+    mirrored = goals.clone()
+    mirrored[0, :3, 0] *= -1
+    with pytest.raises(GoalError, match="rigid"):
+        solver.solve(panda, mirrored)
+    with pytest.raises(GoalError, match="shape"):
+        solver.solve(panda, torch.eye(3))
+    with pytest.raises(GoalError, match="shape"):
+        solver.solve(panda, torch.eye(4).expand(2, 2, 4, 4))
+    with pytest.raises(ValueError, match="num_samples"):
+        solver.solve(panda, goals, num_samples=0)
+    with pytest.raises(ValueError, match="k must be"):
+        solver.solve(panda, goals, num_samples=4, k=5)
+    with pytest.raises(TypeError, match="IKSolver needs"):
+        IKSolver(nn.Linear(2, 2))
+
+
+def test_checkpoint_errors_are_clear(tmp_path):
+    with pytest.raises(CheckpointError, match="does not exist"):
+        IKSolver.from_checkpoint(tmp_path / "missing.ckpt")
+    corrupt = tmp_path / "corrupt.ckpt"
+    corrupt.write_bytes(b"\x80\x04not really a checkpoint" * 10)
+    with pytest.raises(CheckpointError, match="corrupt"):
+        IKSolver.from_checkpoint(corrupt)
+    other = tmp_path / "other.ckpt"
+    torch.save({"weights": torch.zeros(2)}, other)
+    with pytest.raises(CheckpointError, match="not a ggik Lightning checkpoint"):
+        IKSolver.from_checkpoint(other)
+
+
+def test_pretrained_missing_is_a_clear_error():
+    if pretrained_path().is_file():
+        assert isinstance(IKSolver.pretrained(), IKSolver)
+    else:
+        with pytest.raises(CheckpointError, match="no pretrained checkpoint"):
+            IKSolver.pretrained()
