@@ -1,0 +1,382 @@
+"""The GGIK conditional VAE: three GNNs (encoder, prior, decoder) over distance-geometric graphs."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+from torch_geometric.data import Batch, Data
+from torch_geometric.utils import scatter
+
+from ..nn import GNN
+from ..nn._utils import check_float, check_positive_int
+from ..nn.registry import _layer_class
+
+__all__ = ["CVAE", "PAPER_CONFIG"]
+
+_HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
+
+#: the paper's model size (Limoyo, Maric et al.): pass as ``CVAE(**PAPER_CONFIG)``
+PAPER_CONFIG: dict = {
+    "hidden_channels": 128,
+    "num_layers": 5,
+    "latent_channels": 16,
+    "num_components": 16,
+}
+
+# Sampling decodes all replicas in one pass up to this many edges, then in chunks of whole
+# replicas (identical results: replicas never exchange messages). It caps the peak memory of
+# e.g. 100 goals x 32 samples at paper width (1M edges -> ~0.5 GB per (E, F) buffer).
+_DECODE_EDGE_BUDGET = 1 << 20
+
+
+class _Graph:
+    """The tensors a CVAE reads from one ``Data``/``Batch``, checked once at the boundary."""
+
+    __slots__ = ("h", "pos", "edge_index", "edge_feat", "batch", "ptr", "num_graphs", "known")
+
+    def __init__(self, graph, role: str, node_channels: int, edge_channels: int, dtype):
+        if not isinstance(graph, (Data, Batch)):
+            raise ValueError(f"{role} must be a torch_geometric Data or Batch, got {type(graph)}")
+        for name in ("pos", "h", "edge_index", "edge_attr", "known_edge"):
+            if getattr(graph, name, None) is None:
+                raise ValueError(f"{role} graph has no {name!r} field")
+        pos, h, edge_attr = graph.pos, graph.h, graph.edge_attr
+        N = pos.size(0)
+        if pos.dim() != 2 or pos.size(1) != 3:
+            raise ValueError(f"{role}.pos must be (N, 3), got {tuple(pos.shape)}")
+        if pos.dtype != dtype:
+            raise ValueError(f"{role}.pos is {pos.dtype} but the model is {dtype}")
+        if h.shape != (N, node_channels):
+            raise ValueError(f"{role}.h must be ({N}, {node_channels}), got {tuple(h.shape)}")
+        if edge_attr.dim() == 1:
+            edge_attr = edge_attr.unsqueeze(-1)
+        E = graph.edge_index.size(1)
+        if edge_attr.size(0) != E or edge_attr.size(1) + 1 != edge_channels:
+            raise ValueError(
+                f"{role}.edge_attr must be ({E}, {edge_channels - 1}) (the model adds the "
+                f"known-edge flag as channel {edge_channels}), got {tuple(edge_attr.shape)}"
+            )
+        self.h = h.to(dtype)
+        self.pos = pos
+        self.edge_index = graph.edge_index
+        # Models see [edge_attr, known_edge]: a known length of 0 must differ from an unknown.
+        self.edge_feat = torch.cat([edge_attr.to(dtype), graph.known_edge.to(dtype)[:, None]], -1)
+        if isinstance(graph, Batch):
+            self.batch, self.ptr, self.num_graphs = graph.batch, graph.ptr, graph.num_graphs
+        else:
+            self.batch = torch.zeros(N, dtype=torch.long, device=pos.device)
+            self.ptr = torch.tensor([0, N], device=pos.device)
+            self.num_graphs = 1
+        self.known = getattr(graph, "known_node", None)
+
+    @property
+    def num_nodes(self) -> int:
+        return self.pos.size(0)
+
+
+class CVAE(nn.Module):
+    r"""Conditional VAE over distance-geometric graphs (GGIK, Limoyo, Maric et al.).
+
+    With a complete graph :math:`G` (all positions known) and the partial graph
+    :math:`\tilde G` of the same goal (anchors known, the rest at :math:`p_0`), and a latent
+    :math:`z_i \in \mathbb{R}^{L}` per node:
+
+    * encoder :math:`q(z_i \mid G) = \mathcal N(\mu_i, \operatorname{diag}\sigma_i^2)`, a
+      :class:`~ggik.nn.GNN` on :math:`G`;
+    * prior :math:`p(z_i \mid \tilde G) = \sum_k \pi_{ik}\,\mathcal N(\mu_{ik},
+      \operatorname{diag}\sigma_{ik}^2)`, a GNN on :math:`\tilde G` (:math:`\pi` by softmax);
+    * decoder :math:`p(p_i \mid \tilde G, z) = \mathcal N(\hat p_i, I)`, a GNN on
+      :math:`\tilde G` with node features :math:`[z_i, h_i]`; :math:`\hat p` are its output
+      positions.
+
+    Scales are :math:`\mathrm{softplus}(\cdot) + ` ``min_scale``. Every GNN sees edge features
+    ``[edge_attr, known_edge]``. With ``arch="egnn"`` positions enter only through EGNN's
+    coordinate channel: latents, mixture parameters and the ELBO are E(3)-invariant and
+    decoded positions E(3)-equivariant, exactly.
+
+    **Loss** (:meth:`loss`, per batch of B graphs, all terms in nats):
+
+    * ``recon`` = mean over graphs of :math:`\tfrac12 \sum_i w_i \lVert \hat p_i - p_i\rVert^2`
+      (a per-graph sum over nodes and coordinates; :math:`w_i` = ``anchor_weight`` for the
+      partial graph's known nodes, 1 for the rest), decoded from one :math:`z \sim q`;
+    * ``kl`` = mean over graphs of :math:`\sum_i \widehat{KL}_i`, the Monte Carlo estimate
+      :math:`\frac1S \sum_s \log q(z^s_i \mid G) - \log p(z^s_i \mid \tilde G)` with
+      ``kl_samples`` = S reparameterised draws (the first one is the decoded z);
+    * ``loss`` = ``recon`` + ``beta`` * KL term, where the KL term is ``kl``, or with
+      ``free_bits`` = :math:`\lambda > 0`, :math:`\max(\bar{KL}, \lambda)` times the mean node
+      count, :math:`\bar{KL}` being the KL per node averaged over the batch;
+    * ``elbo`` = :math:`-\frac1B\sum_g \big[\tfrac12 \sum_{i \in g} \lVert \hat p_i - p_i
+      \rVert^2 + \tfrac{3 N_g}{2}\log 2\pi + \widehat{KL}_g\big]`: the single-sample estimate
+      of the evidence lower bound per graph under the unit-variance Gaussian likelihood,
+      constants included, unweighted (independent of ``beta``, ``free_bits``,
+      ``anchor_weight``).
+
+    Args:
+        arch (str): layer name in :data:`ggik.nn.LAYERS`. (default: ``"egnn"``)
+        hidden_channels (int): width of every GNN layer. (default: 64)
+        num_layers (int): layers per GNN. (default: 3)
+        latent_channels (int): L, the latent width per node. (default: 16)
+        num_components (int): K, mixture components of the prior. (default: 16)
+        node_channels (int): width of the graphs' ``h``. (default: 4)
+        edge_channels (int): model edge features, ``edge_attr`` plus the known flag.
+            (default: 2)
+        layer_options (dict, optional): options of every layer (see
+            :func:`ggik.nn.layer_options`). (default: ``None``)
+        kl_samples (int): S, Monte Carlo samples of the KL estimate. (default: 1)
+        beta (float): weight of the KL term in ``loss``. (default: 1.0)
+        free_bits (float): :math:`\lambda`, nats per node below which the KL is not
+            penalised (0: off). (default: 0.0)
+        anchor_weight (float): weight of the known nodes in ``recon``. (default: 1.0)
+        min_scale (float): lower bound of every standard deviation. (default: 1e-4)
+
+    The defaults are the CPU-sized model; :data:`PAPER_CONFIG` gives the paper's (5 layers,
+    width 128). ``cvae.config`` is a plain dict of these arguments: ``CVAE(**cvae.config)``
+    rebuilds the model.
+    """
+
+    def __init__(
+        self,
+        arch: str = "egnn",
+        hidden_channels: int = 64,
+        num_layers: int = 3,
+        latent_channels: int = 16,
+        num_components: int = 16,
+        node_channels: int = 4,
+        edge_channels: int = 2,
+        layer_options: Mapping | None = None,
+        kl_samples: int = 1,
+        beta: float = 1.0,
+        free_bits: float = 0.0,
+        anchor_weight: float = 1.0,
+        min_scale: float = 1e-4,
+    ):
+        super().__init__()
+        _layer_class(arch)  # unknown names fail here, with the list of registered ones
+        if layer_options is not None and not isinstance(layer_options, Mapping):
+            raise ValueError(f"layer_options must be a dict, got {type(layer_options)}")
+        self.arch = arch
+        self.hidden_channels = check_positive_int("hidden_channels", hidden_channels)
+        self.num_layers = check_positive_int("num_layers", num_layers)
+        self.latent_channels = check_positive_int("latent_channels", latent_channels)
+        self.num_components = check_positive_int("num_components", num_components)
+        self.node_channels = check_positive_int("node_channels", node_channels)
+        self.edge_channels = check_positive_int("edge_channels", edge_channels)
+        self.layer_options = dict(layer_options or {})
+        self.kl_samples = check_positive_int("kl_samples", kl_samples)
+        self.beta = check_float("beta", beta, 0.0, math.inf)
+        self.free_bits = check_float("free_bits", free_bits, 0.0, math.inf)
+        self.anchor_weight = check_float("anchor_weight", anchor_weight, 0.0, math.inf)
+        self.min_scale = check_float("min_scale", min_scale, 0.0, math.inf)
+
+        L, K = latent_channels, num_components
+        common = dict(
+            arch=arch,
+            hidden_channels=hidden_channels,
+            num_layers=num_layers,
+            edge_channels=edge_channels,
+            layer_options=self.layer_options,
+        )
+        self.encoder = GNN(in_channels=node_channels, out_channels=2 * L, **common)
+        self.prior_net = GNN(in_channels=node_channels, out_channels=K * (1 + 2 * L), **common)
+        self.decoder = GNN(in_channels=L + node_channels, pos_out=True, **common)
+
+    @property
+    def config(self) -> dict:
+        """The constructor arguments as a plain dict: ``CVAE(**cvae.config)`` rebuilds."""
+        return {
+            "arch": self.arch,
+            "hidden_channels": self.hidden_channels,
+            "num_layers": self.num_layers,
+            "latent_channels": self.latent_channels,
+            "num_components": self.num_components,
+            "node_channels": self.node_channels,
+            "edge_channels": self.edge_channels,
+            "layer_options": dict(self.layer_options),
+            "kl_samples": self.kl_samples,
+            "beta": self.beta,
+            "free_bits": self.free_bits,
+            "anchor_weight": self.anchor_weight,
+            "min_scale": self.min_scale,
+        }
+
+    def reset_parameters(self) -> None:
+        for gnn in (self.encoder, self.prior_net, self.decoder):
+            gnn.reset_parameters()
+
+    # -- the three networks ------------------------------------------------------------------
+
+    def _unpack(self, graph, role: str) -> _Graph:
+        dtype = self.encoder.embed.weight.dtype
+        return _Graph(graph, role, self.node_channels, self.edge_channels, dtype)
+
+    def _scale(self, raw: Tensor) -> Tensor:
+        return F.softplus(raw) + self.min_scale
+
+    def _posterior(self, g: _Graph) -> tuple[Tensor, Tensor]:
+        out, _ = self.encoder(g.h, g.pos, g.edge_index, g.edge_feat, g.batch)
+        mu, raw = out.chunk(2, dim=-1)
+        return mu, self._scale(raw)
+
+    def _prior(self, g: _Graph) -> tuple[Tensor, Tensor, Tensor]:
+        out, _ = self.prior_net(g.h, g.pos, g.edge_index, g.edge_feat, g.batch)
+        K, L = self.num_components, self.latent_channels
+        logits, rest = out.split([K, 2 * K * L], dim=-1)
+        mu, raw = rest.view(-1, K, 2 * L).chunk(2, dim=-1)
+        return logits.log_softmax(dim=-1), mu, self._scale(raw)
+
+    def _decode(self, z: Tensor, g: _Graph, replicas: int = 1) -> Tensor:
+        h, pos, edge_feat = g.h, g.pos, g.edge_feat
+        edge_index, batch = g.edge_index, g.batch
+        if replicas > 1:
+            # Disjoint copies of the whole batch: copy r's nodes are offset by r * (nodes in
+            # the batch), not by a per-graph count.
+            N = g.num_nodes
+            offsets = torch.arange(replicas, device=pos.device)
+            edge_index = (edge_index.unsqueeze(1) + (offsets * N).view(1, -1, 1)).view(2, -1)
+            batch = (batch.unsqueeze(0) + (offsets * g.num_graphs).view(-1, 1)).view(-1)
+            h, pos = h.repeat(replicas, 1), pos.repeat(replicas, 1)
+            edge_feat = edge_feat.repeat(replicas, 1)
+        _, pos_hat = self.decoder(torch.cat([z, h], dim=-1), pos, edge_index, edge_feat, batch)
+        return pos_hat
+
+    def posterior(self, full: Data | Batch) -> tuple[Tensor, Tensor]:
+        """q(z | G): ``(mu, sigma)``, each (N, latent_channels), for a complete graph (batch)."""
+        return self._posterior(self._unpack(full, "full"))
+
+    def prior(self, partial: Data | Batch) -> tuple[Tensor, Tensor, Tensor]:
+        """p(z | G~): ``(log_pi (N, K), mu (N, K, L), sigma (N, K, L))`` for a partial graph."""
+        return self._prior(self._unpack(partial, "partial"))
+
+    def decode(self, z: Tensor, partial: Data | Batch) -> Tensor:
+        """Decoded positions (N, 3) in the partial graph's frame for latents z (N, L)."""
+        g = self._unpack(partial, "partial")
+        if z.shape != (g.num_nodes, self.latent_channels):
+            raise ValueError(
+                f"z must be ({g.num_nodes}, {self.latent_channels}), got {tuple(z.shape)}"
+            )
+        return self._decode(z, g)
+
+    # -- training ----------------------------------------------------------------------------
+
+    def _kl(self, mu_q, sigma_q, log_pi, mu_p, sigma_p, eps) -> tuple[Tensor, Tensor]:
+        """Monte Carlo KL per node. eps (S, N, L) -> z (S, N, L), KL (N,)."""
+        z = mu_q + sigma_q * eps
+        log_q = (-0.5 * eps.square() - sigma_q.log() - _HALF_LOG_2PI).sum(-1)  # (S, N)
+        u = (z.unsqueeze(-2) - mu_p) / sigma_p  # (S, N, K, L)
+        log_comp = (-0.5 * u.square() - sigma_p.log() - _HALF_LOG_2PI).sum(-1)  # (S, N, K)
+        log_p = torch.logsumexp(log_pi + log_comp, dim=-1)
+        return z, (log_q - log_p).mean(0)
+
+    def loss(
+        self, full: Batch | Data, partial: Batch | Data, generator: torch.Generator | None = None
+    ) -> dict[str, Tensor]:
+        """Training objective for complete graphs ``full`` and the partial graphs ``partial``
+        of the same problems in the same order.
+
+        Returns scalars ``loss`` (to minimise), ``recon``, ``kl`` and ``elbo`` as defined in the
+        class docstring. ``generator`` draws the reparameterisation noise.
+        """
+        gf = self._unpack(full, "full")
+        gp = self._unpack(partial, "partial")
+        if gf.num_nodes != gp.num_nodes or gf.num_graphs != gp.num_graphs:
+            raise ValueError(
+                f"full ({gf.num_graphs} graphs, {gf.num_nodes} nodes) and partial "
+                f"({gp.num_graphs} graphs, {gp.num_nodes} nodes) must hold the same problems"
+            )
+        if gp.known is None:
+            raise ValueError("partial graph has no 'known_node' field")
+        N, B = gf.num_nodes, gf.num_graphs
+        mu_q, sigma_q = self._posterior(gf)
+        log_pi, mu_p, sigma_p = self._prior(gp)
+        eps = torch.randn(
+            (self.kl_samples, N, self.latent_channels),
+            generator=generator,
+            device=mu_q.device,
+            dtype=mu_q.dtype,
+        )
+        z, kl_node = self._kl(mu_q, sigma_q, log_pi, mu_p, sigma_p, eps)
+        pos_hat = self._decode(z[0], gp)
+
+        sq_err = (pos_hat - gf.pos).square().sum(-1)  # (N,)
+        sse = scatter(sq_err, gf.batch, dim=0, dim_size=B, reduce="sum")
+        if self.anchor_weight != 1.0:
+            weight = torch.where(gp.known, self.anchor_weight, 1.0).to(sq_err.dtype)
+            weighted = scatter(weight * sq_err, gf.batch, dim=0, dim_size=B, reduce="sum")
+        else:
+            weighted = sse
+        kl_graph = scatter(kl_node, gf.batch, dim=0, dim_size=B, reduce="sum")
+        recon = 0.5 * weighted.mean()
+        kl = kl_graph.mean()
+        if self.free_bits > 0.0:
+            kl_term = kl_node.mean().clamp_min(self.free_bits) * (N / B)
+        else:
+            kl_term = kl
+        nodes_per_graph = N / B
+        elbo = -(0.5 * sse.mean() + 3 * _HALF_LOG_2PI * nodes_per_graph + kl)
+        return {"loss": recon + self.beta * kl_term, "recon": recon, "kl": kl, "elbo": elbo}
+
+    def forward(self, full: Batch | Data, partial: Batch | Data, generator=None):
+        """Same as :meth:`loss`."""
+        return self.loss(full, partial, generator)
+
+    # -- inference ---------------------------------------------------------------------------
+
+    @torch.no_grad()
+    def sample(
+        self,
+        partial: Batch | Data,
+        num_samples: int,
+        generator: torch.Generator | None = None,
+    ) -> Tensor:
+        """Draw ``num_samples`` completions of every partial graph of the batch.
+
+        The prior runs once per goal; the decoder then runs on ``num_samples`` disjoint copies
+        of the whole batch at once. The noise of a node depends only on the generator's state,
+        the sample index and the node's index within its own graph, so for a batch of B goals
+        the result equals B separate calls with the generator reset to the same state (common
+        random numbers across goals). Runs without autograd; call ``eval()`` first if dropout
+        is on.
+
+        Returns:
+            (num_samples, N, 3) decoded positions in the partial graph's frame (F0), for all N
+            nodes of the batch.
+        """
+        check_positive_int("num_samples", num_samples)
+        g = self._unpack(partial, "partial")
+        S, N, L = num_samples, g.num_nodes, self.latent_channels
+        log_pi, mu, sigma = self._prior(g)
+
+        # One draw per node index of the largest graph, in index order: graph b's nodes read
+        # the first N_b draws whatever the other graphs are. The last channel picks the
+        # mixture component (through the normal CDF, so it is uniform on (0, 1)).
+        local = torch.arange(N, device=g.pos.device) - g.ptr[g.batch]
+        n_max = int((g.ptr[1:] - g.ptr[:-1]).max())
+        noise = torch.stack(
+            [
+                torch.randn(S, L + 1, generator=generator, device=mu.device, dtype=mu.dtype)
+                for _ in range(n_max)
+            ]
+        )[local]  # (N, S, L + 1)
+        eps, u = noise[..., :L], torch.special.ndtr(noise[..., L])
+        cdf = log_pi.exp().cumsum(-1)
+        comp = torch.searchsorted(cdf, u.contiguous()).clamp_max(self.num_components - 1)
+        idx = comp.unsqueeze(-1).expand(N, S, L)
+        z = mu.gather(1, idx) + sigma.gather(1, idx) * eps  # (N, S, L)
+        z = z.transpose(0, 1)  # (S, N, L)
+
+        per_pass = max(1, _DECODE_EDGE_BUDGET // max(1, g.edge_index.size(1)))
+        out = []
+        for chunk in z.split(per_pass):
+            out.append(self._decode(chunk.reshape(-1, L), g, replicas=chunk.size(0)))
+        return torch.cat(out).view(S, N, 3)
+
+    def extra_repr(self) -> str:
+        return (
+            f"arch={self.arch!r}, hidden_channels={self.hidden_channels}, "
+            f"num_layers={self.num_layers}, latent_channels={self.latent_channels}, "
+            f"num_components={self.num_components}, kl_samples={self.kl_samples}"
+        )

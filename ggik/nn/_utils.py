@@ -1,0 +1,100 @@
+"""Small pieces shared by the layers: option checks, initialisation and the split pair MLP."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+ACTIVATIONS: dict[str, Callable[[Tensor], Tensor]] = {
+    "silu": F.silu,
+    "relu": F.relu,
+    "gelu": F.gelu,
+    "tanh": torch.tanh,
+}
+
+
+def resolve_act(act: str) -> Callable[[Tensor], Tensor]:
+    if act not in ACTIVATIONS:
+        raise ValueError(f"act must be one of {sorted(ACTIVATIONS)}, got {act!r}")
+    return ACTIVATIONS[act]
+
+
+def check_positive_int(name: str, value, minimum: int = 1) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return value
+
+
+def check_bool(name: str, value) -> bool:
+    if not isinstance(value, bool):
+        raise ValueError(f"{name} must be True or False, got {value!r}")
+    return value
+
+
+def check_choice(name: str, value, choices: tuple) -> str:
+    if value not in choices:
+        raise ValueError(f"{name} must be one of {list(choices)}, got {value!r}")
+    return value
+
+
+def check_float(name: str, value, low: float, high: float, high_open: bool = False) -> float:
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+    ok = ok and low <= value and (value < high if high_open else value <= high)
+    if not ok:
+        bracket = ")" if high_open else "]"
+        raise ValueError(f"{name} must be a number in [{low}, {high}{bracket}, got {value!r}")
+    return float(value)
+
+
+def uniform_(tensor: Tensor | None, fan_in: int) -> None:
+    """torch.nn.Linear's default init, U(-1/sqrt(fan_in), 1/sqrt(fan_in)), for the pieces of a
+    linear map that is stored split (so it starts like the unsplit layer would)."""
+    if tensor is not None:
+        bound = 1.0 / math.sqrt(fan_in)
+        nn.init.uniform_(tensor, -bound, bound)
+
+
+class PairMLP(nn.Module):
+    r"""The edge network :math:`\phi(h_i, h_j, e_{ij}) = \sigma(W_2\,\sigma(W_1 [h_i, h_j,
+    e_{ij}] + b_1) + b_2)` of a message-passing layer, with :math:`W_1` stored split as
+    :math:`W_1 [h_i, h_j, e] = W_{dst} h_i + W_{src} h_j + W_e e`.
+
+    The node halves are applied once per node (:meth:`node_parts`, (N, F) each) and gathered
+    per edge, instead of multiplying an (E, 2F + e) concatenation: on a complete graph E = N(N-1),
+    so this removes the widest matmul of the layer and the concatenated tensor.
+    """
+
+    def __init__(self, channels: int, edge_in: int, act: Callable[[Tensor], Tensor]):
+        super().__init__()
+        self.channels = channels
+        self.edge_in = edge_in
+        self.act = act
+        self.weight_dst = nn.Parameter(torch.empty(channels, channels))
+        self.weight_src = nn.Parameter(torch.empty(channels, channels))
+        self.weight_edge = nn.Parameter(torch.empty(channels, edge_in)) if edge_in else None
+        self.bias = nn.Parameter(torch.empty(channels))
+        self.lin2 = nn.Linear(channels, channels)
+        self.reset_parameters()
+
+    def reset_parameters(self) -> None:
+        fan_in = 2 * self.channels + self.edge_in
+        for p in (self.weight_dst, self.weight_src, self.weight_edge, self.bias):
+            uniform_(p, fan_in)
+        self.lin2.reset_parameters()
+
+    def node_parts(self, x: Tensor) -> tuple[Tensor, Tensor]:
+        """x (N, F) -> (source part W_src x, target part W_dst x + b), each (N, F)."""
+        return x @ self.weight_src.t(), torch.addmm(self.bias, x, self.weight_dst.t())
+
+    def forward(self, part_i: Tensor, part_j: Tensor, edge_in: Tensor | None) -> Tensor:
+        """part_i, part_j (E, F) gathered node parts, edge_in (E, edge_in) -> m_ij (E, F)."""
+        # part_i is a fresh gather, so adding into it in place saves two (E, F) buffers;
+        # neither add needs its output for the backward pass.
+        pre = part_i.add_(part_j)
+        if edge_in is not None:
+            pre = pre.addmm_(edge_in, self.weight_edge.t())
+        return self.act(self.lin2(self.act(pre)))

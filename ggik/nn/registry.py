@@ -1,0 +1,116 @@
+"""One interface and one registry for ggik's interchangeable GNN layers."""
+
+from __future__ import annotations
+
+import inspect
+from collections.abc import Callable
+from typing import ClassVar
+
+from torch import Tensor, nn
+
+__all__ = ["GNNLayer", "LAYERS", "register_layer", "build_layer", "layer_options"]
+
+
+class GNNLayer(nn.Module):
+    r"""Base class of the layers in :data:`LAYERS`.
+
+    Every layer maps node features and node positions to new ones with one signature::
+
+        h, pos = layer(h, pos, edge_index, edge_attr=None, batch=None)
+
+    * ``h``: (N, channels) node features, returned with the same width;
+    * ``pos``: (N, 3) node positions; equivariant layers (``equivariant = True``) update them
+      E(3)-equivariantly, all others return them unchanged (the :class:`~ggik.nn.GNN` backbone
+      then feeds positions in as features and predicts them with a head);
+    * ``edge_index``: (2, E) long, messages flow from ``edge_index[0]`` (source j) to
+      ``edge_index[1]`` (target i);
+    * ``edge_attr``: (E, edge_channels) edge features, used where ``supports_edge_attr``;
+    * ``batch``: (N,) graph index of each node; accepted for a uniform interface (no layer here
+      normalises over a batch: a graph's output never depends on its batch mates).
+
+    Constructors take ``(channels, edge_channels=0, *, <options>)``; every option has a
+    default, is stored under its own name, and a bad value raises :class:`ValueError`.
+    Subclasses implement ``reset_parameters`` and a ``__repr__`` showing their sizes.
+    """
+
+    #: registry name, set by :func:`register_layer`
+    name: ClassVar[str] = ""
+    #: positions are updated E(3)-equivariantly (features are invariant)
+    equivariant: ClassVar[bool] = False
+    #: ``edge_attr`` enters the messages
+    supports_edge_attr: ClassVar[bool] = False
+
+    def reset_parameters(self) -> None:  # pragma: no cover - every subclass overrides
+        raise NotImplementedError
+
+    def forward(
+        self,
+        h: Tensor,
+        pos: Tensor,
+        edge_index: Tensor,
+        edge_attr: Tensor | None = None,
+        batch: Tensor | None = None,
+    ) -> tuple[Tensor, Tensor]:  # pragma: no cover - every subclass overrides
+        raise NotImplementedError
+
+
+#: name -> layer class; fill it with :func:`register_layer`
+LAYERS: dict[str, type[GNNLayer]] = {}
+
+
+def register_layer(name: str) -> Callable[[type[GNNLayer]], type[GNNLayer]]:
+    """Class decorator adding a :class:`GNNLayer` subclass to :data:`LAYERS` under ``name``.
+
+    A new architecture is one decorated class (plus a Hydra ``conf/arch/<name>.yaml``)::
+
+        @register_layer("mine")
+        class MyLayer(GNNLayer):
+            def __init__(self, channels, edge_channels=0, *, act="silu"): ...
+    """
+    if not isinstance(name, str) or not name.isidentifier():
+        raise ValueError(f"layer name must be an identifier string, got {name!r}")
+
+    def decorator(cls: type[GNNLayer]) -> type[GNNLayer]:
+        if not (isinstance(cls, type) and issubclass(cls, GNNLayer)):
+            raise TypeError(f"register_layer({name!r}) expects a GNNLayer subclass, got {cls!r}")
+        if name in LAYERS and LAYERS[name] is not cls:
+            raise ValueError(f"layer name {name!r} is already registered to {LAYERS[name]!r}")
+        cls.name = name
+        LAYERS[name] = cls
+        return cls
+
+    return decorator
+
+
+def _layer_class(name: str) -> type[GNNLayer]:
+    try:
+        return LAYERS[name]
+    except (KeyError, TypeError):
+        raise ValueError(f"unknown layer {name!r}; registered layers: {sorted(LAYERS)}") from None
+
+
+def layer_options(name: str) -> dict[str, object]:
+    """The keyword options of layer ``name`` with their defaults (everything after
+    ``channels`` and ``edge_channels``)."""
+    sig = inspect.signature(_layer_class(name).__init__)
+    return {
+        p.name: p.default
+        for p in sig.parameters.values()
+        if p.kind is inspect.Parameter.KEYWORD_ONLY
+    }
+
+
+def build_layer(name: str, channels: int, edge_channels: int = 0, **options) -> GNNLayer:
+    """Instantiate the registered layer ``name``.
+
+    Raises :class:`ValueError` for an unknown name or an option the layer does not have (the
+    message lists the valid ones); option values are checked by the layer itself.
+    """
+    cls = _layer_class(name)
+    valid = layer_options(name)
+    unknown = sorted(set(options) - set(valid))
+    if unknown:
+        raise ValueError(
+            f"unknown option(s) {unknown} for layer {name!r}; valid options: {sorted(valid)}"
+        )
+    return cls(channels, edge_channels, **options)

@@ -1,0 +1,167 @@
+"""Test helpers shipped with the package: E(3) equivariance checks in the style of e3nn."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+
+import torch
+from torch import Tensor
+
+__all__ = ["random_isometry", "equivariance_error", "assert_equivariant", "DEFAULT_ATOL"]
+
+#: absolute tolerance per dtype (the relative one is the same number)
+DEFAULT_ATOL: dict[torch.dtype, float] = {
+    torch.float64: 1e-9,
+    torch.float32: 1e-4,
+    torch.bfloat16: 5e-2,
+    torch.float16: 1e-2,
+}
+
+#: how each output transforms under x -> R x + t
+KINDS = ("point", "vector", "invariant")
+
+
+def random_isometry(
+    dtype: torch.dtype = torch.float64,
+    device=None,
+    generator: torch.Generator | None = None,
+    reflection: bool = True,
+    translation: bool = True,
+) -> tuple[Tensor, Tensor]:
+    """A random element of E(3): ``(R (3, 3), t (3,))`` acting as ``x -> x @ R.T + t``.
+
+    R is a uniformly random rotation (QR of a Gaussian matrix, sign-fixed) times a reflection
+    ``diag(-1, 1, 1)`` when ``reflection`` (so det R = -1), built in float64 and cast to
+    ``dtype``; t is Gaussian (zero without ``translation``).
+    """
+    A = torch.randn(3, 3, generator=generator, dtype=torch.float64)
+    Q, Rq = torch.linalg.qr(A)
+    Q = Q * torch.sign(torch.diagonal(Rq)).unsqueeze(0)
+    if torch.det(Q) < 0:
+        Q[:, 0] = -Q[:, 0]
+    if reflection:
+        Q = Q @ torch.diag(torch.tensor([-1.0, 1.0, 1.0], dtype=torch.float64))
+    t = torch.randn(3, generator=generator, dtype=torch.float64)
+    if not translation:
+        t = torch.zeros_like(t)
+    return Q.to(dtype=dtype, device=device), t.to(dtype=dtype, device=device)
+
+
+def _flatten(out, kinds) -> list[tuple[str, Tensor, str]]:
+    """Pair every output tensor with its name and kind; ``out`` and ``kinds`` share structure
+    (a tensor and one kind, a sequence and a sequence, a mapping and a mapping)."""
+    if isinstance(out, Tensor):
+        if not isinstance(kinds, str):
+            raise ValueError(f"a single output needs one kind string, got {kinds!r}")
+        return [("output", out, kinds)]
+    if isinstance(out, Mapping):
+        if not isinstance(kinds, Mapping) or set(kinds) != set(out):
+            raise ValueError(f"kinds must name every output {sorted(out)}, got {kinds!r}")
+        return [(str(k), out[k], kinds[k]) for k in out]
+    if isinstance(out, Sequence):
+        if isinstance(kinds, str) or len(kinds) != len(out):
+            raise ValueError(f"kinds must list one kind per output ({len(out)}), got {kinds!r}")
+        return [(f"output[{i}]", o, k) for i, (o, k) in enumerate(zip(out, kinds, strict=True))]
+    raise ValueError(f"fn must return a tensor, a sequence or a mapping of them, got {type(out)}")
+
+
+def _act(x: Tensor, kind: str, R: Tensor, t: Tensor) -> Tensor:
+    if kind not in KINDS:
+        raise ValueError(f"output kind must be one of {KINDS}, got {kind!r}")
+    if kind == "invariant":
+        return x
+    if x.size(-1) != 3:
+        raise ValueError(f"a {kind} output must end in a dimension of 3, got {tuple(x.shape)}")
+    y = x @ R.t()
+    return y + t if kind == "point" else y
+
+
+def equivariance_error(
+    fn: Callable[..., object],
+    points: Sequence[Tensor],
+    kinds,
+    *,
+    R: Tensor,
+    t: Tensor,
+) -> dict[str, tuple[float, float, str]]:
+    """For ``g = (R, t)``: per output name, ``(max |fn(g x) - g fn(x)|, max |g fn(x)|, kind)``.
+
+    ``points`` are the (..., 3) point tensors ``fn`` takes as positional arguments (each is
+    mapped to ``points @ R.T + t``); everything else ``fn`` needs should be closed over.
+    ``kinds`` gives each output's kind: ``"point"`` (x -> Rx + t), ``"vector"`` (x -> Rx) or
+    ``"invariant"``, in the structure of the output (see :func:`assert_equivariant`).
+    """
+    moved = [p @ R.t().to(p.dtype) + t.to(p.dtype) for p in points]
+    before = _flatten(fn(*points), kinds)
+    after = _flatten(fn(*moved), kinds)
+    errors = {}
+    for (name, y, kind), (_, y_moved, _) in zip(before, after, strict=True):
+        expected = _act(y, kind, R.to(y.dtype), t.to(y.dtype))
+        if y_moved.shape != expected.shape:
+            raise ValueError(f"{name}: shape changed under the transformation")
+        err = (y_moved - expected).abs().max().item() if y.numel() else 0.0
+        scale = expected.abs().max().item() if y.numel() else 0.0
+        errors[name] = (err, scale, kind)
+    return errors
+
+
+def assert_equivariant(
+    fn: Callable[..., object],
+    points: Sequence[Tensor] | Tensor,
+    kinds,
+    *,
+    num_trials: int = 3,
+    reflection: bool = True,
+    translation: bool = True,
+    atol: float | None = None,
+    rtol: float | None = None,
+    generator: torch.Generator | None = None,
+) -> dict[str, float]:
+    """Assert that ``fn`` is E(3)-equivariant: for random rotations (with a reflection unless
+    ``reflection=False``) and translations g, ``fn(g x) == g fn(x)`` output by output.
+
+    Args:
+        fn: takes the point tensors ``points`` positionally; returns a tensor, a tuple/list or
+            a dict of tensors.
+        points: one (..., 3) tensor or a sequence of them, all moved by the same g.
+        kinds: how each output transforms: ``"point"`` (R x + t), ``"vector"`` (R x) or
+            ``"invariant"``; a string for a single tensor output, else a sequence / dict of
+            the output's structure, e.g. ``{"pos": "point", "elbo": "invariant"}``.
+        num_trials: independent random transformations.
+        atol, rtol: the tolerance is ``atol + rtol * max|g fn(x)|`` per output; defaults by
+            the points' dtype from :data:`DEFAULT_ATOL` (1e-9 in float64, 1e-4 in float32).
+        generator: draws the transformations.
+
+    Returns:
+        The largest error seen per output. Raises :class:`AssertionError` listing every output
+        with its error, tolerance and kind when any output exceeds its tolerance.
+    """
+    points = [points] if isinstance(points, Tensor) else list(points)
+    if not points:
+        raise ValueError("assert_equivariant needs at least one point tensor")
+    dtype = points[0].dtype
+    default = DEFAULT_ATOL.get(dtype, 1e-4)
+    atol = default if atol is None else atol
+    rtol = default if rtol is None else rtol
+    worst: dict[str, float] = {}
+    report: list[str] = []
+    failed = False
+    for trial in range(num_trials):
+        R, t = random_isometry(
+            dtype, points[0].device, generator, reflection=reflection, translation=translation
+        )
+        errors = equivariance_error(fn, points, kinds, R=R, t=t)
+        for name, (err, scale, kind) in errors.items():
+            tol = atol + rtol * scale
+            worst[name] = max(worst.get(name, 0.0), err)
+            bad = not (err <= tol)
+            failed |= bad
+            report.append(
+                f"  trial {trial} {name} ({kind}): error {err:.3e} "
+                f"tolerance {tol:.3e}{'  <-- FAIL' if bad else ''}"
+            )
+    if failed:
+        raise AssertionError(
+            f"not E(3)-equivariant ({dtype}, reflection={reflection}):\n" + "\n".join(report)
+        )
+    return worst
