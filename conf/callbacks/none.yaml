@@ -1,0 +1,1 @@
+# No callbacks: no checkpoints, no progress bar callback.

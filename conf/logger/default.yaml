@@ -1,0 +1,4 @@
+# CSV and TensorBoard, both under the run directory.
+defaults:
+  - csv
+  - tensorboard

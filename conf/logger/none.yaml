@@ -1,0 +1,1 @@
+# No logger (metrics are still printed in the final summary).

@@ -1,0 +1,156 @@
+"""The LightningDataModule: a training stream plus fixed validation and test sets."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import lightning.pytorch as pl
+from torch.utils.data import DataLoader, IterableDataset
+
+from .problem_set import ProblemSet
+from .specs import RobotSpec, load_robots, normalize_robot_specs
+from .stream import MIXTURES, ProblemStream, StreamLoader
+
+__all__ = ["GGIKDataModule", "DATA_OPTIONS"]
+
+DATA_OPTIONS = (
+    "robots",
+    "batch_size",
+    "steps_per_epoch",
+    "mixture",
+    "seed",
+    "val_per_robot",
+    "test_per_robot",
+    "val_batch_size",
+    "num_workers",
+    "cache_dir",
+)
+
+
+class _Batches(IterableDataset):
+    """Prebuilt evaluation batches. Iterable on purpose: Lightning then never injects a
+    DistributedSampler, so under DDP every rank evaluates the whole (small) set and the
+    epoch-level statistics (medians) need no cross-rank merging."""
+
+    def __init__(self, batches: list):
+        super().__init__()
+        self.items = batches
+
+    def __iter__(self):
+        return iter(self.items)
+
+    def __len__(self) -> int:
+        return len(self.items)
+
+
+class GGIKDataModule(pl.LightningDataModule):
+    """Training stream and fixed validation/test sets over a list of robots.
+
+    Args:
+        robots: built-in names, URDF paths, or mappings ``{path, base_link, ee_link}``.
+        batch_size: training problems per step (per process under DDP).
+        steps_per_epoch: training batches per epoch (validation runs after each epoch).
+        mixture: how a batch is split over robots, ``"equal"`` or ``"random"``.
+        seed: seeds the stream (with the rank and the batch index) and the fixed sets.
+        val_per_robot, test_per_robot: sizes of the fixed sets.
+        val_batch_size: goals per evaluation batch.
+        num_workers: DataLoader workers for the training stream (0: make batches in the main
+            process, best on small CPUs).
+        cache_dir: where the fixed sets are cached (None: ``$GGIK_DATA_DIR/cache`` or
+            ``data/cache``; False: no cache).
+    """
+
+    def __init__(
+        self,
+        robots: RobotSpec | Sequence[RobotSpec] = ("kuka", "lwa4d", "lwa4p", "panda", "ur10"),
+        batch_size: int = 64,
+        steps_per_epoch: int = 250,
+        mixture: str = "equal",
+        seed: int = 0,
+        val_per_robot: int = 64,
+        test_per_robot: int = 400,
+        val_batch_size: int = 64,
+        num_workers: int = 0,
+        cache_dir: str | Path | None | bool = None,
+    ):
+        super().__init__()
+        if mixture not in MIXTURES:
+            raise ValueError(f"data.mixture must be one of {MIXTURES}, got {mixture!r}")
+        self.robot_specs = normalize_robot_specs(robots)
+        self.robots = load_robots(self.robot_specs)
+        self.batch_size, self.steps_per_epoch = int(batch_size), int(steps_per_epoch)
+        self.mixture, self.seed = mixture, int(seed)
+        self.val_per_robot, self.test_per_robot = int(val_per_robot), int(test_per_robot)
+        self.val_batch_size, self.num_workers = int(val_batch_size), int(num_workers)
+        self.cache_dir = cache_dir
+        self.stream: ProblemStream | None = None
+        self.val_set: ProblemSet | None = None
+        self.test_set: ProblemSet | None = None
+
+    @classmethod
+    def from_config(cls, cfg: Mapping) -> GGIKDataModule:
+        """Build from a plain dict; unknown keys raise a ValueError naming them."""
+        unknown = sorted(set(cfg) - set(DATA_OPTIONS))
+        if unknown:
+            raise ValueError(f"unknown data option(s) {unknown}; known: {list(DATA_OPTIONS)}")
+        return cls(**cfg)
+
+    def info(self) -> dict:
+        """Plain description of the data saved with the model (robot list, seed, sizes)."""
+        return {
+            "robots": self.robot_specs,
+            "robot_names": [r.name for r in self.robots],
+            "batch_size": self.batch_size,
+            "steps_per_epoch": self.steps_per_epoch,
+            "mixture": self.mixture,
+            "seed": self.seed,
+        }
+
+    def _rank(self) -> tuple[int, int]:
+        trainer = self.trainer
+        if trainer is None:
+            return 0, 1
+        return trainer.global_rank, trainer.world_size
+
+    def _position(self) -> int:
+        # Batches already trained on: Lightning counts them and restores the count from a
+        # checkpoint, so the stream needs no counter of its own (and prefetching cannot skew it).
+        return self.trainer.fit_loop.epoch_loop.batch_progress.total.ready
+
+    def setup(self, stage: str | None = None) -> None:
+        if stage in (None, "fit") and self.stream is None:
+            rank, world = self._rank()
+            self.stream = ProblemStream(
+                self.robots,
+                self.batch_size,
+                self.steps_per_epoch,
+                seed=self.seed,
+                mixture=self.mixture,
+                rank=rank,
+                world_size=world,
+            )
+        if stage in (None, "fit", "validate") and self.val_set is None:
+            self.val_set = ProblemSet(
+                self.robots, self.val_per_robot, self.seed, "val", self.cache_dir
+            )
+        if stage in (None, "test") and self.test_set is None:
+            self.test_set = ProblemSet(
+                self.robots, self.test_per_robot, self.seed, "test", self.cache_dir
+            )
+
+    def train_dataloader(self) -> StreamLoader:
+        position = self._position if self.trainer is not None else None
+        return StreamLoader(self.stream, position=position, num_workers=self.num_workers)
+
+    def _eval_loader(self, problem_set: ProblemSet) -> DataLoader:
+        return DataLoader(_Batches(list(problem_set.batches(self.val_batch_size))), batch_size=None)
+
+    def val_dataloader(self):
+        return self._eval_loader(self.val_set)
+
+    def test_dataloader(self):
+        return self._eval_loader(self.test_set)
+
+    def state_dict(self) -> dict:
+        return {"seed": self.seed, "robots": [r.name for r in self.robots]}

@@ -1,0 +1,159 @@
+"""The on-the-fly training stream: every batch a pure function of (seed, rank, batch index)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from torch.utils.data import DataLoader, IterableDataset, get_worker_info
+
+from ..robots import Robot
+from .problems import build_graphs, make_generator, split_counts
+
+__all__ = ["ProblemStream", "StreamLoader", "MIXTURES"]
+
+MIXTURES = ("equal", "random")
+
+
+class ProblemStream(IterableDataset):
+    r"""An endless, seeded stream of training batches of random IK problems.
+
+    Batch :math:`i` holds ``batch_size`` problems (q uniform within the joint limits, goal
+    FK(q)) spread over ``robots`` and is computed from a generator seeded with
+    ``(seed, rank, i)`` alone. So the stream has no hidden state: a run resumed at batch
+    :math:`N` (``start = N``) sees exactly the batches an uninterrupted run would have seen, and
+    DataLoader workers (worker :math:`w` of :math:`W` makes batches :math:`i \equiv w`
+    mod :math:`W`, which the DataLoader returns in order) give the same stream as none.
+
+    Iterating yields ``(full, partial)`` Batch pairs from batch ``start`` to the end of the
+    epoch that contains it (epochs are ``steps_per_epoch`` batches long), so ``len`` is one
+    epoch.
+
+    Args:
+        robots: the robots to sample from.
+        batch_size: problems per batch (over all robots).
+        steps_per_epoch: batches per epoch.
+        seed: base seed.
+        mixture: ``"equal"``: every batch splits ``batch_size`` evenly over the robots (the
+            remainder rotates from batch to batch); ``"random"``: each problem's robot is drawn
+            uniformly, so the counts vary per batch.
+        rank, world_size: distributed rank; each rank gets its own stream.
+    """
+
+    def __init__(
+        self,
+        robots: Sequence[Robot],
+        batch_size: int,
+        steps_per_epoch: int,
+        seed: int = 0,
+        mixture: str = "equal",
+        rank: int = 0,
+        world_size: int = 1,
+    ):
+        super().__init__()
+        if len(robots) == 0:
+            raise ValueError("ProblemStream needs at least one robot")
+        if batch_size < 1 or steps_per_epoch < 1:
+            raise ValueError(
+                f"batch_size and steps_per_epoch must be >= 1, got {batch_size}, {steps_per_epoch}"
+            )
+        if mixture not in MIXTURES:
+            raise ValueError(f"mixture must be one of {MIXTURES}, got {mixture!r}")
+        self.robots = list(robots)
+        self.batch_size = int(batch_size)
+        self.steps_per_epoch = int(steps_per_epoch)
+        self.seed = int(seed)
+        self.mixture = mixture
+        self.rank = int(rank)
+        self.world_size = int(world_size)
+        self.start = 0
+
+    def counts(self, index: int, generator: torch.Generator | None = None) -> list[int]:
+        """Problems per robot in batch ``index``."""
+        num = len(self.robots)
+        if self.mixture == "equal":
+            return split_counts(self.batch_size, num, offset=index % num)
+        generator = generator if generator is not None else self._generator(index)
+        pick = torch.randint(num, (self.batch_size,), generator=generator)
+        return torch.bincount(pick, minlength=num).tolist()
+
+    def _generator(self, index: int) -> torch.Generator:
+        return make_generator(self.seed, self.rank, index)
+
+    def problems(self, index: int) -> list[torch.Tensor]:
+        """Joint angles of batch ``index``: one (n_r, dof_r) float32 tensor per robot."""
+        generator = self._generator(index)
+        qs = []
+        for robot, n in zip(self.robots, self.counts(index, generator), strict=True):
+            lower, upper = robot.lower.float().cpu(), robot.upper.float().cpu()
+            u = torch.rand(n, robot.dof, generator=generator)
+            qs.append(lower + u * (upper - lower))
+        return qs
+
+    def batch(self, index: int):
+        """Batch ``index`` of the stream as a ``(full, partial)`` pair of Batches."""
+        if index < 0:
+            raise ValueError(f"batch index must be >= 0, got {index}")
+        return build_graphs(self.robots, self.problems(index))
+
+    def __len__(self) -> int:
+        return self.steps_per_epoch
+
+    def epoch_end(self, start: int) -> int:
+        """Index one past the last batch of the epoch containing batch ``start``."""
+        return (start // self.steps_per_epoch + 1) * self.steps_per_epoch
+
+    def __iter__(self):
+        start, stop = self.start, self.epoch_end(self.start)
+        info = get_worker_info()
+        step = 1
+        if info is not None:
+            start, step = start + info.id, info.num_workers
+        for index in range(start, stop, step):
+            yield self.batch(index)
+
+    def state_dict(self) -> dict:
+        return {"seed": self.seed, "rank": self.rank, "start": self.start}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.start = int(state["start"])
+
+
+class StreamLoader(DataLoader):
+    """A DataLoader over a :class:`ProblemStream` that knows where the stream stands.
+
+    ``position`` is a callable returning the index of the next batch to train on (the
+    DataModule passes one that reads the trainer's progress, which Lightning restores from a
+    checkpoint). Before each pass the stream is moved there, so a resumed run continues with
+    the very batch an uninterrupted one would have used. ``state_dict`` makes the loader
+    resumable in Lightning's sense (no "not resumable" warning; the position is stored in the
+    checkpoint too).
+    """
+
+    def __init__(self, stream: ProblemStream, position=None, num_workers: int = 0, **options):
+        if options.get("persistent_workers"):
+            # persistent workers keep a stale copy of the stream's start position
+            raise ValueError("StreamLoader does not support persistent_workers=True")
+        super().__init__(stream, batch_size=None, num_workers=num_workers, **options)
+        self._position = position
+
+    def __iter__(self):
+        if self._position is not None:
+            self.dataset.start = int(self._position())
+        return super().__iter__()
+
+    def state_dict(self) -> dict:
+        state = self.dataset.state_dict()
+        if self._position is not None:
+            state["start"] = int(self._position())
+        return state
+
+    def load_state_dict(self, state: dict) -> None:
+        if int(state.get("seed", self.dataset.seed)) != self.dataset.seed:
+            from lightning.pytorch.utilities import rank_zero_warn
+
+            rank_zero_warn(
+                f"resuming with data.seed={self.dataset.seed}, but the checkpoint was trained "
+                f"with seed {state['seed']}: the data stream will differ from the original run"
+            )
+        self.dataset.load_state_dict(state)

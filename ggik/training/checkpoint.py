@@ -1,0 +1,74 @@
+"""Reading and checking ggik checkpoints with one clear message per problem."""
+
+from __future__ import annotations
+
+import pickle
+import zipfile
+from pathlib import Path
+
+import torch
+
+__all__ = ["CheckpointError", "CHECKPOINT_FORMAT", "read_checkpoint", "compare_model_configs"]
+
+# Stored as checkpoint["ggik"]["format"]; bump on incompatible changes of the module's layout.
+CHECKPOINT_FORMAT = 1
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that is missing, unreadable, not from ggik, or from an incompatible
+    version (the message says which)."""
+
+
+def read_checkpoint(path: str | Path, map_location="cpu") -> dict:
+    """Load a ggik Lightning checkpoint as a dict, or raise :class:`CheckpointError`.
+
+    Checks that the file exists, unpickles, holds a ``state_dict`` and ggik's
+    ``hyper_parameters`` (with a ``model`` config), and was written by a compatible version.
+    """
+    path = Path(path).expanduser()
+    if not path.exists():
+        raise CheckpointError(f"checkpoint not found: {path}")
+    if not path.is_file():
+        raise CheckpointError(f"checkpoint path is not a file: {path}")
+    try:
+        ckpt = torch.load(path, map_location=map_location, weights_only=True)
+    except (
+        RuntimeError,
+        EOFError,
+        OSError,
+        pickle.UnpicklingError,
+        zipfile.BadZipFile,
+        ValueError,
+        KeyError,
+        AttributeError,
+    ) as err:
+        first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        raise CheckpointError(
+            f"cannot read checkpoint {path}: the file is corrupt or not a PyTorch checkpoint "
+            f"({type(err).__name__}: {first[:200]})"
+        ) from None
+    if not isinstance(ckpt, dict) or "state_dict" not in ckpt:
+        raise CheckpointError(f"{path} is not a Lightning checkpoint (no 'state_dict')")
+    hparams = ckpt.get("hyper_parameters")
+    if not isinstance(hparams, dict) or not isinstance(hparams.get("model"), dict):
+        raise CheckpointError(
+            f"{path} is not a ggik checkpoint (no model config in its hyper_parameters)"
+        )
+    meta = ckpt.get("ggik", {})
+    fmt = meta.get("format", CHECKPOINT_FORMAT) if isinstance(meta, dict) else None
+    if not isinstance(fmt, int) or fmt > CHECKPOINT_FORMAT:
+        raise CheckpointError(
+            f"{path} was written by ggik {meta.get('version', '?')} in checkpoint format {fmt}; "
+            f"this ggik reads format <= {CHECKPOINT_FORMAT}: upgrade ggik"
+        )
+    return ckpt
+
+
+def compare_model_configs(saved: dict, current: dict) -> list[str]:
+    """Human-readable differences ``key: saved -> current`` between two model configs."""
+    diffs = []
+    for key in sorted(set(saved) | set(current)):
+        a, b = saved.get(key, "<unset>"), current.get(key, "<unset>")
+        if a != b:
+            diffs.append(f"{key}: {a!r} (checkpoint) vs {b!r} (this run)")
+    return diffs

@@ -1,0 +1,311 @@
+"""The GGIK LightningModule: trains a CVAE on IK problems and validates sampled pose errors."""
+
+from __future__ import annotations
+
+import inspect
+import math
+from collections.abc import Mapping
+
+import lightning.pytorch as pl
+import torch
+
+from ..data.problems import make_generator
+from ..metrics import M_TO_MM, RAD_TO_DEG, is_success, pose_errors
+from .checkpoint import CHECKPOINT_FORMAT, CheckpointError, read_checkpoint
+
+__all__ = ["GGIK", "DEFAULT_OPTIM", "DEFAULT_VAL", "LOSS_KEYS"]
+
+LOSS_KEYS = ("loss", "recon", "kl", "elbo")
+
+# The paper's schedule: AdamW, lr 3e-4, halved every 60 epochs.
+DEFAULT_OPTIM = {
+    "optimizer": {"name": "adamw", "lr": 3e-4, "weight_decay": 0.01},
+    "scheduler": {"name": "step", "step_size": 60, "gamma": 0.5, "interval": "epoch"},
+}
+DEFAULT_VAL = {"num_samples": 32, "pos_tol_mm": 10.0, "rot_tol_deg": 1.0, "seed": 1}
+
+_OPTIMIZERS = {"adamw": torch.optim.AdamW, "adam": torch.optim.Adam, "sgd": torch.optim.SGD}
+_SCHEDULERS = {
+    "step": torch.optim.lr_scheduler.StepLR,
+    "cosine": torch.optim.lr_scheduler.CosineAnnealingLR,
+    "exponential": torch.optim.lr_scheduler.ExponentialLR,
+}
+
+
+def _plain(value):
+    """OmegaConf containers -> plain Python (checkpoints must load without Hydra)."""
+    try:
+        from omegaconf import DictConfig, ListConfig, OmegaConf
+    except ImportError:  # pragma: no cover
+        return value
+    if isinstance(value, DictConfig | ListConfig):
+        return OmegaConf.to_container(value, resolve=True)
+    if isinstance(value, Mapping):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    return value
+
+
+def _build_cvae(model: dict):
+    from ..models import CVAE
+
+    try:
+        return CVAE(**model)
+    except TypeError as err:
+        accepted = [p for p in inspect.signature(CVAE).parameters if p != "self"]
+        raise ValueError(f"model config: {err}; CVAE accepts {accepted}") from None
+
+
+class GGIK(pl.LightningModule):
+    r"""Lightning wrapper of the graph CVAE (:class:`ggik.models.CVAE`).
+
+    Takes plain dicts, saves them as hyperparameters and builds ``self.cvae = CVAE(**model)``
+    inside, so ``GGIK.load_from_checkpoint(path)`` needs neither Hydra nor the configs.
+
+    Logged: ``train/{loss,recon,kl,elbo}`` per step, ``val/...`` the same per epoch, and on the
+    fixed validation set, after decoding ``num_samples`` point sets per goal and recovering
+    joint angles (``ggik.graph.joints_from_points``) and their FK pose:
+
+    - ``val/pos_err_mm``: median over problems of the best-of-``num_samples`` position error
+      (the checkpoint monitor), ``val/pos_err_mm_mean``: mean over problems and samples,
+      ``val/pos_err_mm_min_mean``: mean over problems of the best;
+    - ``val/rot_err_deg`` and ``val/rot_err_deg_mean`` likewise for the rotation error;
+    - ``val/success``: share of problems with a sample within ``pos_tol_mm`` and
+      ``rot_tol_deg``;
+    - ``val/random_*``: the same for ``num_samples`` configurations drawn uniformly within the
+      joint limits (the chance level), and ``val/vs_random`` = random / model best-of-N
+      median position error;
+    - ``val_robot/<robot>/pos_err_mm`` and ``.../random_pos_err_mm`` per robot.
+
+    Args:
+        model: keyword arguments of ``CVAE`` (``arch``, ``hidden_channels``, ...).
+        optim: ``{"optimizer": {"name": adamw|adam|sgd, **kwargs}, "scheduler": {"name":
+            step|cosine|exponential|none, "interval": epoch|step, **kwargs}}``.
+        data: description of the training data (robot list, seed; informational).
+        val: ``num_samples``, ``pos_tol_mm``, ``rot_tol_deg``, ``seed``.
+        seed: seeds the Monte Carlo noise of the loss, per (rank, batch index), so a resumed
+            run reproduces the uninterrupted one.
+    """
+
+    def __init__(
+        self,
+        model: dict,
+        optim: dict | None = None,
+        data: dict | None = None,
+        val: dict | None = None,
+        seed: int = 0,
+    ):
+        super().__init__()
+        model = _plain(model)
+        if not isinstance(model, dict):
+            raise ValueError(f"model must be a dict of CVAE arguments, got {type(model).__name__}")
+        optim = _merge("optim", DEFAULT_OPTIM, _plain(optim) or {})
+        val = _merge("val", DEFAULT_VAL, _plain(val) or {})
+        self.cvae = _build_cvae(model)
+        # the model's full config (defaults filled in) makes the checkpoint self-describing
+        model = _plain(dict(getattr(self.cvae, "config", model)))
+        self.save_hyperparameters(
+            {"model": model, "optim": optim, "data": _plain(data) or {}, "val": val, "seed": seed}
+        )
+        self._val_records: list[dict] = []
+
+    # -- checkpoints ------------------------------------------------------------------------
+
+    @classmethod
+    def load_from_checkpoint(cls, checkpoint_path, map_location=None, **kwargs):
+        """Load a trained model from a checkpoint (no Hydra needed).
+
+        Raises:
+            CheckpointError: missing, corrupt, not a ggik checkpoint, or a newer format.
+        """
+        read_checkpoint(checkpoint_path)
+        return super().load_from_checkpoint(checkpoint_path, map_location=map_location, **kwargs)
+
+    def on_save_checkpoint(self, checkpoint: dict) -> None:
+        from .. import __version__
+
+        checkpoint["ggik"] = {"format": CHECKPOINT_FORMAT, "version": __version__}
+
+    def on_load_checkpoint(self, checkpoint: dict) -> None:
+        fmt = checkpoint.get("ggik", {}).get("format", CHECKPOINT_FORMAT)
+        if fmt > CHECKPOINT_FORMAT:
+            raise CheckpointError(
+                f"checkpoint format {fmt} is newer than this ggik reads ({CHECKPOINT_FORMAT})"
+            )
+
+    # -- training ---------------------------------------------------------------------------
+
+    def _batch_index(self) -> int:
+        trainer = self._trainer
+        return trainer.fit_loop.total_batch_idx if trainer is not None else self.global_step
+
+    def _rank(self) -> int:
+        return self._trainer.global_rank if self._trainer is not None else 0
+
+    def training_step(self, batch, batch_idx):
+        full, partial = batch
+        generator = make_generator(
+            self.hparams.seed, "loss", self._rank(), self._batch_index(), device=self.device
+        )
+        out = self.cvae.loss(full, partial, generator=generator)
+        for key in LOSS_KEYS:
+            self.log(f"train/{key}", out[key], batch_size=full.num_graphs, prog_bar=key == "loss")
+        return out["loss"]
+
+    def configure_optimizers(self):
+        opt_cfg = dict(self.hparams.optim.get("optimizer") or {"name": "adamw"})
+        name = opt_cfg.pop("name", "adamw")
+        if name not in _OPTIMIZERS:
+            raise ValueError(f"optim.optimizer.name={name!r}; known: {sorted(_OPTIMIZERS)}")
+        try:
+            optimizer = _OPTIMIZERS[name](self.parameters(), **opt_cfg)
+        except TypeError as err:
+            raise ValueError(f"optim.optimizer ({name}): {err}") from None
+        sched_cfg = dict(self.hparams.optim.get("scheduler") or {"name": "none"})
+        sched_name = sched_cfg.pop("name", "none")
+        interval = sched_cfg.pop("interval", "epoch")
+        if sched_name in (None, "none"):
+            return optimizer
+        if sched_name not in _SCHEDULERS:
+            raise ValueError(
+                f"optim.scheduler.name={sched_name!r}; known: {sorted(_SCHEDULERS) + ['none']}"
+            )
+        if interval not in ("epoch", "step"):
+            raise ValueError(f"optim.scheduler.interval must be epoch or step, not {interval!r}")
+        try:
+            scheduler = _SCHEDULERS[sched_name](optimizer, **sched_cfg)
+        except TypeError as err:
+            raise ValueError(f"optim.scheduler ({sched_name}): {err}") from None
+        return {
+            "optimizer": optimizer,
+            "lr_scheduler": {"scheduler": scheduler, "interval": interval, "frequency": 1},
+        }
+
+    # -- evaluation -------------------------------------------------------------------------
+
+    @torch.no_grad()
+    def sample_errors(self, robot, partial, T_goal: torch.Tensor, num_samples: int, generator):
+        """Pose errors of sampled solutions for B goals of one robot.
+
+        Args:
+            robot: the Robot of every goal.
+            partial: Batch of the B partial graphs.
+            T_goal: (B, 4, 4) goals in the base frame.
+            num_samples: S samples per goal.
+        Returns:
+            position errors (B, S) metres and rotation errors (B, S) radians, float64.
+        """
+        from ..graph import joints_from_points
+
+        B = T_goal.shape[0]
+        pos = self.cvae.sample(partial, num_samples, generator=generator)  # (S, B*N, 3)
+        pos = pos.reshape(num_samples, B, -1, 3).transpose(0, 1).double()  # (B, S, N, 3)
+        T_goal = T_goal.to(device=pos.device, dtype=torch.float64)
+        robot = robot.to(pos.device)
+        q = joints_from_points(robot, pos, T_goal[:, None])  # (B, S, dof)
+        return pose_errors(robot.fk(q), T_goal[:, None])
+
+    @staticmethod
+    def random_errors(robot, T_goal: torch.Tensor, num_samples: int, generator):
+        """Chance level: pose errors (B, S) of S configurations uniform within the limits."""
+        B = T_goal.shape[0]
+        lower = robot.lower.to("cpu", torch.float64)
+        upper = robot.upper.to("cpu", torch.float64)
+        u = torch.rand(B, num_samples, robot.dof, generator=generator, dtype=torch.float64)
+        q = (lower + u * (upper - lower)).to(T_goal.device)
+        return pose_errors(robot.fk(q), T_goal.to(torch.float64)[:, None])
+
+    def _eval_step(self, batch, batch_idx: int, prefix: str) -> None:
+        full, partial = batch["full"], batch["partial"]
+        robot, T_goal = batch["robot"], batch["T_goal"]
+        cfg = self.hparams.val
+        B, S = full.num_graphs, int(cfg["num_samples"])
+        seed = cfg["seed"]
+        gen = make_generator(seed, prefix, "loss", batch_idx, device=self.device)
+        out = self.cvae.loss(full, partial, generator=gen)
+        for key in LOSS_KEYS:
+            self.log(f"{prefix}/{key}", out[key], batch_size=B, sync_dist=True)
+        gen = make_generator(seed, prefix, "sample", batch_idx, device=self.device)
+        pos_err, rot_err = self.sample_errors(robot, partial, T_goal, S, gen)
+        gen = make_generator(seed, prefix, "random", batch_idx)
+        rand_pos, rand_rot = self.random_errors(robot, T_goal, S, gen)
+        self._val_records.append(
+            {
+                "robot": robot.name,
+                "pos": pos_err.cpu(),
+                "rot": rot_err.cpu(),
+                "rand_pos": rand_pos.cpu(),
+                "rand_rot": rand_rot.cpu(),
+            }
+        )
+
+    def _eval_epoch_end(self, prefix: str) -> None:
+        records, self._val_records = self._val_records, []
+        if not records:
+            return
+        metrics = summarize_errors(records, self.hparams.val)
+        for key, value in metrics.items():
+            name = f"{prefix}_robot/{key}" if "/" in key else f"{prefix}/{key}"
+            self.log(name, value, sync_dist=True, prog_bar=key == "pos_err_mm")
+
+    def on_validation_epoch_start(self) -> None:
+        self._val_records = []
+
+    def validation_step(self, batch, batch_idx):
+        self._eval_step(batch, batch_idx, "val")
+
+    def on_validation_epoch_end(self) -> None:
+        self._eval_epoch_end("val")
+
+    def on_test_epoch_start(self) -> None:
+        self._val_records = []
+
+    def test_step(self, batch, batch_idx):
+        self._eval_step(batch, batch_idx, "test")
+
+    def on_test_epoch_end(self) -> None:
+        self._eval_epoch_end("test")
+
+
+def summarize_errors(records: list[dict], val_cfg: Mapping) -> dict[str, float]:
+    """Epoch statistics from per-batch error records (see :class:`GGIK` for the keys)."""
+    pos = torch.cat([r["pos"] for r in records])  # (P, S) metres
+    rot = torch.cat([r["rot"] for r in records])
+    rand_pos = torch.cat([r["rand_pos"] for r in records])
+    rand_rot = torch.cat([r["rand_rot"] for r in records])
+    ok = is_success(pos, rot, val_cfg["pos_tol_mm"], val_cfg["rot_tol_deg"]).any(-1)
+    rand_ok = is_success(rand_pos, rand_rot, val_cfg["pos_tol_mm"], val_cfg["rot_tol_deg"])
+    best = pos.min(-1).values.median().item() * M_TO_MM
+    rand_best = rand_pos.min(-1).values.median().item() * M_TO_MM
+    metrics = {
+        "pos_err_mm": best,
+        "pos_err_mm_mean": pos.mean().item() * M_TO_MM,
+        "pos_err_mm_min_mean": pos.min(-1).values.mean().item() * M_TO_MM,
+        "rot_err_deg": rot.min(-1).values.median().item() * RAD_TO_DEG,
+        "rot_err_deg_mean": rot.mean().item() * RAD_TO_DEG,
+        "success": ok.double().mean().item(),
+        "random_pos_err_mm": rand_best,
+        "random_pos_err_mm_mean": rand_pos.mean().item() * M_TO_MM,
+        "random_rot_err_deg": rand_rot.min(-1).values.median().item() * RAD_TO_DEG,
+        "random_success": rand_ok.any(-1).double().mean().item(),
+        "vs_random": rand_best / best if best > 0 else math.inf,
+    }
+    for name in dict.fromkeys(r["robot"] for r in records):
+        mine = [r for r in records if r["robot"] == name]
+        p = torch.cat([r["pos"] for r in mine]).min(-1).values.median().item() * M_TO_MM
+        rp = torch.cat([r["rand_pos"] for r in mine]).min(-1).values.median().item() * M_TO_MM
+        metrics[f"{name}/pos_err_mm"] = p
+        metrics[f"{name}/random_pos_err_mm"] = rp
+    return metrics
+
+
+def _merge(what: str, defaults: dict, given: dict) -> dict:
+    if not isinstance(given, dict):
+        raise ValueError(f"{what} must be a dict, got {type(given).__name__}")
+    unknown = sorted(set(given) - set(defaults))
+    if unknown:
+        raise ValueError(f"unknown {what} option(s) {unknown}; known: {sorted(defaults)}")
+    out = dict(defaults)
+    out.update(given)
+    return out
