@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import math
+from typing import NamedTuple
+
 import numpy as np
 import torch
 from torch import nn
@@ -11,11 +14,11 @@ from .urdf_chain import Chain
 __all__ = ["Robot"]
 
 
-def _frame_with_z(z: np.ndarray, x_hint: np.ndarray) -> np.ndarray:
-    """A rotation whose third column is ``z`` and whose first is ``x_hint`` projected onto the
-    plane perpendicular to ``z`` (the next basis vector where that projection vanishes)."""
+def _frame_with_z(z: np.ndarray, x_hints: tuple[np.ndarray, ...]) -> np.ndarray:
+    """A rotation whose third column is ``z`` and whose first is the first usable hint projected
+    onto the plane perpendicular to ``z``."""
     z = z / np.linalg.norm(z)
-    for hint in (x_hint, np.array([0.0, 1.0, 0.0]), np.array([1.0, 0.0, 0.0])):
+    for hint in x_hints:
         x = hint - (hint @ z) * z
         if np.linalg.norm(x) > 1e-9:
             break
@@ -23,146 +26,283 @@ def _frame_with_z(z: np.ndarray, x_hint: np.ndarray) -> np.ndarray:
     return np.stack([x, np.cross(z, x), z], axis=1)
 
 
-# Constants kept as float64 masters: their dtype never changes, so ``fk`` in float64 is exact
-# whatever dtype the module was moved to. Casts to the working dtype are cached.
-_MASTERS = ("A_R", "A_t", "T_base_F0")
+def _homogeneous(R: np.ndarray, t: np.ndarray | None = None) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = R
+    if t is not None:
+        T[:3, 3] = t
+    return T
+
+
+# Constants kept as float64 masters: their dtype never changes, so FK in float64 is exact whatever
+# dtypes the module went through. Everything FK uses is derived from them (in float64) and cached
+# per (dtype, device).
+_MASTERS = ("A_R", "A_t", "T_base_F0", "limits64")
+
+
+class _Consts(NamedTuple):
+    """Derived FK constants in one dtype/device (see ``Robot._chain`` for the layout)."""
+
+    first_base: tuple[torch.Tensor, torch.Tensor, torch.Tensor]  # P, Q, H: (6, 3, 1) each
+    first_canonical: tuple[torch.Tensor, torch.Tensor, torch.Tensor]
+    x0_base: tuple[torch.Tensor, torch.Tensor, torch.Tensor]  # E, F, G: (2, 3, 1) each
+    x0_canonical: tuple[torch.Tensor, torch.Tensor, torch.Tensor]
+    K: tuple[torch.Tensor, ...]  # dof x (6, 4): column map of each A_i
+    K_last_zt: torch.Tensor  # (2, 4): z and origin columns of A_n
+    K_out: torch.Tensor  # (12, 16): applies A_n and reorders to row-major (4, 4)
+    out_bias: torch.Tensor  # (16,): the homogeneous bottom row
+    frame0: torch.Tensor  # (2, 3, 1): z axis and origin of F0 in F0
+    T_base_F0: torch.Tensor  # (4, 4)
+    T_F0_base: torch.Tensor  # (4, 4)
 
 
 class Robot(nn.Module):
     r"""A serial manipulator with ``dof`` revolute joints.
 
     The chain is stored in the canonical frame :math:`F_0` (origin at joint 1's origin, z along
-    joint 1's axis, x along ``base_link``'s x projected onto the plane perpendicular to z). Each
-    joint frame is turned so that its z is the joint axis, so FK is
+    joint 1's axis, x along ``base_link``'s x projected onto the plane perpendicular to z, or
+    ``base_link``'s y where that vanishes). Each joint frame is turned so that its z is the joint
+    axis (with the URDF sign), so FK is
 
     .. math:: T_{F_0, ee}(q) = R_z(q_1) A_1 R_z(q_2) A_2 \cdots R_z(q_n) A_n,
               \qquad T_{base, ee} = T_{base, F_0} T_{F_0, ee},
 
-    with constant transforms :math:`A_i` (``A_R``, ``A_t``; ``A_0`` is :math:`T_{base,F_0}`).
+    with constant rigid transforms :math:`A_i` (``A_R``, ``A_t``).
 
-    Buffers: ``lower``, ``upper`` (dof,) joint limits in radians (continuous joints get
-    :math:`[-\pi, \pi]`); ``A_R`` (dof, 3, 3), ``A_t`` (dof, 3) and ``T_base_F0`` (4, 4) in
-    float64 whatever the module's dtype.
+    Buffers: ``lower``, ``upper`` (dof,) joint limits in radians in the module's dtype
+    (continuous joints get :math:`[-\pi, \pi]`); ``A_R`` (dof, 3, 3), ``A_t`` (dof, 3),
+    ``T_base_F0`` (4, 4) and ``limits64`` (2, dof) stay float64 whatever the module's dtype, so
+    ``.double()`` gives float64-exact kinematics and limits even after ``.float()``.
+    Treat all buffers as read-only.
+
+    Args:
+        chain: the chain read by :func:`ggik.robots.read_chain`.
+        source: where it came from (a built-in name or a file path), for messages.
+        name: the robot's name (default: the URDF's robot name).
     """
 
-    def __init__(self, chain: Chain, source: str | None = None):
+    def __init__(self, chain: Chain, source: str | None = None, name: str | None = None):
         super().__init__()
-        self.name = chain.name
+        self.name = name if name is not None else chain.name
         self.base_link = chain.base_link
         self.ee_link = chain.ee_link
         self.source = source
         self.joint_names = [j.name for j in chain.joints]
         self.dof = len(chain.joints)
 
-        # Aligned joint frames: J_i = (URDF joint frame) @ R_i with R_i e_z = axis_i.
+        # Aligned joint frames J_i = (URDF joint frame) @ Al_i with Al_i e_z = axis_i. Joint 1's
+        # x follows base x (then base y), expressed in joint 1's frame; the other joints' x is
+        # arbitrary (only origins and z axes are geometric), so take the joint frame's own x.
+        e = np.eye(3)
         aligned = []
         for i, joint in enumerate(chain.joints):
             if i == 0:
-                # x of F0 follows base x, expressed in joint 1's frame.
-                hint = joint.T_prev_joint[:3, :3].T @ np.array([1.0, 0.0, 0.0])
+                R_base_j1 = joint.T_prev_joint[:3, :3]
+                hints = (R_base_j1.T @ e[0], R_base_j1.T @ e[1], R_base_j1.T @ e[2])
             else:
-                hint = np.array([1.0, 0.0, 0.0])
-            aligned.append(_frame_with_z(joint.axis, hint))
+                hints = (e[0], e[1], e[2])
+            aligned.append(_homogeneous(_frame_with_z(joint.axis, hints)))
 
-        def homogeneous(R):
-            T = np.eye(4)
-            T[:3, :3] = R
-            return T
-
-        T_base_F0 = chain.joints[0].T_prev_joint @ homogeneous(aligned[0])
-        A = []
-        for i in range(1, self.dof):
-            A.append(
-                homogeneous(aligned[i - 1]).T
-                @ chain.joints[i].T_prev_joint
-                @ homogeneous(aligned[i])
-            )
-        A.append(homogeneous(aligned[-1]).T @ chain.T_last_ee)
+        T_base_F0 = chain.joints[0].T_prev_joint @ aligned[0]
+        A = [
+            aligned[i - 1].T @ chain.joints[i].T_prev_joint @ aligned[i] for i in range(1, self.dof)
+        ]
+        A.append(aligned[-1].T @ chain.T_last_ee)
         A = np.stack(A)  # (dof, 4, 4): A_1 .. A_n
 
         self.register_buffer("A_R", torch.from_numpy(A[:, :3, :3].copy()))
         self.register_buffer("A_t", torch.from_numpy(A[:, :3, 3].copy()))
         self.register_buffer("T_base_F0", torch.from_numpy(T_base_F0.copy()))
-        lower = np.array([j.lower for j in chain.joints])
-        upper = np.array([j.upper for j in chain.joints])
-        self.register_buffer("lower", torch.tensor(lower, dtype=torch.get_default_dtype()))
-        self.register_buffer("upper", torch.tensor(upper, dtype=torch.get_default_dtype()))
+        limits = np.array([[j.lower for j in chain.joints], [j.upper for j in chain.joints]])
+        self.register_buffer("limits64", torch.from_numpy(limits))
+        dtype = torch.get_default_dtype()
+        self.register_buffer("lower", self.limits64[0].to(dtype))
+        self.register_buffer("upper", self.limits64[1].to(dtype))
         self._casts: dict = {}
 
     # -- module plumbing ----------------------------------------------------------------------
 
     def _apply(self, fn, recurse=True):
         masters = {name: self._buffers[name] for name in _MASTERS}
+        dtypes = {name: self._buffers[name].dtype for name in ("lower", "upper")}
         super()._apply(fn, recurse)
         for name, old in masters.items():
             moved = self._buffers[name]
-            # keep float64 (only the device follows), rebuilt from the untouched master values
-            self._buffers[name] = old.to(device=moved.device, dtype=torch.float64)
+            if moved.dtype != torch.float64:  # a dtype cast: keep the untouched float64 values
+                self._buffers[name] = old.to(device=moved.device, dtype=torch.float64)
+        for row, name in enumerate(("lower", "upper")):
+            moved = self._buffers[name]
+            if moved.dtype != dtypes[name]:  # re-derive from the master: exact after a round trip
+                self._buffers[name] = self.limits64[row].to(device=moved.device, dtype=moved.dtype)
         self._casts = {}
         return self
+
+    def _load_from_state_dict(
+        self, state_dict, prefix, local_metadata, strict, missing_keys, unexpected_keys, errors
+    ):
+        self._casts = {}  # new buffer values: drop the derived constants
+        super()._load_from_state_dict(
+            state_dict, prefix, local_metadata, strict, missing_keys, unexpected_keys, errors
+        )
 
     def __getstate__(self):
         state = self.__dict__.copy()
         state["_casts"] = {}
         return state
 
-    def _const(self, dtype: torch.dtype, device: torch.device):
+    def _const(self, dtype: torch.dtype, device: torch.device) -> _Consts:
         key = (dtype, device)
-        cached = self._casts.get(key)
-        if cached is None:
-            cached = tuple(self._buffers[n].to(device=device, dtype=dtype) for n in _MASTERS)
-            self._casts[key] = cached
-        return cached
+        consts = self._casts.get(key)
+        if consts is None:
+            consts = self._derive(dtype, device)
+            self._casts[key] = consts
+        return consts
+
+    @torch.no_grad()
+    def _derive(self, dtype: torch.dtype, device: torch.device) -> _Consts:
+        """Build the FK constants in float64 from the masters, then cast once."""
+        f64 = dict(dtype=torch.float64, device=self.A_R.device)
+        n = self.dof
+        A = torch.eye(4, **f64).repeat(n, 1, 1)
+        A[:, :3, :3] = self.A_R
+        A[:, :3, 3] = self.A_t
+        # Row k of K_i is the column of A_i that becomes row k of U = K_i @ Y (see _chain).
+        K = torch.stack(
+            [A[:, :, 0], A[:, :, 1], A[:, :, 1], -A[:, :, 0], A[:, :, 2], A[:, :, 3]], 1
+        )  # (n, 6, 4)
+
+        def first_joint(T):
+            # X_0 = T[:3] @ [R_z(q1) | 0; 0 1]: columns c*T0 + s*T1, c*T1 - s*T0, T2, T3
+            T3 = T[:3]
+            E = torch.stack([T3[:, 0], T3[:, 1]])  # (2, 3)
+            F = torch.stack([T3[:, 1], -T3[:, 0]])
+            G = torch.stack([T3[:, 2], T3[:, 3]])
+            # U_1 = K_1 @ X_0 folded: c*P + s*Q + H
+            P, Q, H = K[0][:, :2] @ E, K[0][:, :2] @ F, K[0][:, 2:] @ G
+            return (P, Q, H), (E, F, G)
+
+        first_base, x0_base = first_joint(self.T_base_F0)
+        first_canonical, x0_canonical = first_joint(torch.eye(4, **f64))
+        # K_out[(j, r), (r', j')] = A_n[j, j'] * (r == r'): the last joint's transform and the
+        # transpose from the (column, row, batch) layout to row-major (batch, 4, 4) in one GEMM.
+        K_out = torch.einsum("jk,rs->jrsk", A[-1], torch.eye(3, **f64)).reshape(12, 12)
+        K_out = torch.cat([K_out, torch.zeros(12, 4, **f64)], 1)
+        out_bias = torch.zeros(16, **f64)
+        out_bias[15] = 1.0
+        frame0 = torch.tensor([[0.0, 0.0, 1.0], [0.0, 0.0, 0.0]], **f64)
+        T_F0_base = torch.linalg.inv(self.T_base_F0)
+        T_F0_base[3] = torch.tensor([0.0, 0.0, 0.0, 1.0], **f64)
+
+        def cast(x):
+            return x.to(device=device, dtype=dtype).contiguous()
+
+        def cast3(xs):
+            return tuple(cast(x).unsqueeze(-1) for x in xs)
+
+        return _Consts(
+            first_base=cast3(first_base),
+            first_canonical=cast3(first_canonical),
+            x0_base=cast3(x0_base),
+            x0_canonical=cast3(x0_canonical),
+            K=tuple(cast(k) for k in K),
+            K_last_zt=cast(K[-1][4:6]),
+            K_out=cast(K_out),
+            out_bias=cast(out_bias),
+            frame0=cast(frame0).unsqueeze(-1),
+            T_base_F0=cast(self.T_base_F0),
+            T_F0_base=cast(T_F0_base),
+        )
 
     def extra_repr(self) -> str:
-        return f"name={self.name!r}, dof={self.dof}, base_link={self.base_link!r}, ee_link={self.ee_link!r}"
+        src = "" if self.source in (None, self.name) else f", source={self.source!r}"
+        return (
+            f"name={self.name!r}, dof={self.dof}, base_link={self.base_link!r}, "
+            f"ee_link={self.ee_link!r}, dtype={self.lower.dtype}, device={self.lower.device}{src}"
+        )
+
+    def summary(self) -> str:
+        """A readable table of the joints: name and limits in radians and degrees."""
+        width = max(len(name) for name in self.joint_names)
+        lines = [f"{self.name}: {self.dof} revolute joints, {self.base_link} -> {self.ee_link}"]
+        for i, (name, (lo, hi)) in enumerate(
+            zip(self.joint_names, self.limits64.T.tolist(), strict=True)
+        ):
+            lines.append(
+                f"  {i + 1}  {name:<{width}}  [{lo:+.4f}, {hi:+.4f}] rad"
+                f"  [{math.degrees(lo):+8.2f}, {math.degrees(hi):+8.2f}] deg"
+            )
+        return "\n".join(lines)
 
     # -- kinematics ---------------------------------------------------------------------------
 
-    def check_q(self, q: torch.Tensor) -> torch.Tensor:
-        """Validate a configuration tensor at an API boundary (not on the FK hot path)."""
+    def check_q(self, q) -> torch.Tensor:
+        """Validate a configuration at an API boundary: (..., dof) floating tensor of finite
+        values (a device sync; not for hot paths). Lists and arrays are converted to the
+        robot's dtype and device."""
         if not isinstance(q, torch.Tensor):
-            q = torch.as_tensor(q, dtype=self.lower.dtype)
+            q = torch.as_tensor(q, dtype=self.lower.dtype, device=self.lower.device)
+        q = self._checked(q)
+        if not bool(torch.isfinite(q).all()):
+            raise ValueError(f"q for {self.name!r} contains NaN or inf")
+        return q
+
+    def _checked(self, q: torch.Tensor) -> torch.Tensor:
+        # Python-level checks only (shape ints, dtype): no device sync on the hot path.
+        if not isinstance(q, torch.Tensor):
+            raise TypeError(f"q must be a torch.Tensor of shape (..., {self.dof}), got {type(q)}")
         if q.ndim == 0 or q.shape[-1] != self.dof:
             raise ValueError(
-                f"q must have shape (..., {self.dof}) for {self.name!r}, got {tuple(q.shape)}"
+                f"q must have shape (..., {self.dof}) for {self.name!r} ({self.dof} joints), "
+                f"got {tuple(q.shape)}"
             )
         if not q.is_floating_point():
             q = q.to(self.lower.dtype)
         return q
 
-    def _chain(self, q: torch.Tensor, keep_frames: bool):
-        """Rotations and translations along the chain in F0. Returns (R, t) of the ee frame and,
-        with ``keep_frames``, the origins (..., dof+1, 3) and z axes (..., dof+1, 3) of the
-        joint frames F0..F(n-1) and of the ee frame."""
-        A_R, A_t, _ = self._const(q.dtype, q.device)
-        c, s = torch.cos(q), torch.sin(q)
-        zero = torch.zeros_like(c[..., 0])
-        one = torch.ones_like(zero)
-        # R_z(q1): the first joint frame is F0 itself.
-        R = torch.stack(
-            [
-                torch.stack([c[..., 0], -s[..., 0], zero], -1),
-                torch.stack([s[..., 0], c[..., 0], zero], -1),
-                torch.stack([zero, zero, one], -1),
-            ],
-            -2,
-        )
-        t = torch.zeros(q.shape[:-1] + (3,), dtype=q.dtype, device=q.device)
-        origins, zs = [t], [R[..., :, 2]]
-        for i in range(self.dof):
-            t = t + (R @ A_t[i].unsqueeze(-1)).squeeze(-1)
-            R = R @ A_R[i]
-            if i + 1 < self.dof:
-                ci, si = c[..., i + 1, None], s[..., i + 1, None]
-                x, y = R[..., :, 0], R[..., :, 1]
-                R = torch.stack([ci * x + si * y, ci * y - si * x, R[..., :, 2]], -1)
-            if keep_frames:
-                origins.append(t)
-                zs.append(R[..., :, 2])
+    def _chain(self, q: torch.Tensor, canonical: bool, keep_frames: bool):
+        """Batched FK core.
+
+        Poses are carried as 3x4 matrices X = [x y z t] in a (column, row, batch) layout
+        ``Y`` (4, 3, B), so every per-joint step is one GEMM with a constant and contiguous
+        elementwise ops. Each step computes U = K_i @ Y (6, 3, B) = the columns
+        [m0, m1, m1, -m0, m2, m3] of X A_i, then applies R_z(q_{i+1}):
+        x' = c m0 + s m1, y' = c m1 - s m0, while z and t pass through. The first joint's
+        R_z(q1) (and the base transform for ``canonical=False``) is folded into U_1's constants;
+        the last A_n is folded into the GEMM that also writes the (B, 4, 4) output.
+
+        Returns T (..., 4, 4) or, with ``keep_frames``, z axes and origins (..., dof+1, 3) of
+        F0..Fn (``canonical`` only).
+        """
+        q = self._checked(q)
+        C = self._const(q.dtype, q.device)
+        n = self.dof
+        lead = q.shape[:-1]
+        qt = q.reshape(-1, n).t().contiguous()  # (n, B): joint rows contiguous
+        B = qt.shape[1]
+        c = torch.cos(qt).unbind(0)
+        s = torch.sin(qt).unbind(0)
+        P, Q, H = C.first_canonical if canonical else C.first_base
+        U = torch.addcmul(torch.addcmul(H, P, c[0]), Q, s[0])  # (6, 3, B)
         if keep_frames:
-            return R, t, torch.stack(origins, -2), torch.stack(zs, -2)
-        return R, t
+            zt = [C.frame0.expand(2, 3, B), U[4:6]]
+        if n == 1:
+            E, F, G = C.x0_canonical if canonical else C.x0_base
+            Y = torch.cat((torch.addcmul(F * s[0], E, c[0]), G.expand(2, 3, B)))
+        K = C.K
+        for i in range(1, n):
+            Y = torch.cat((torch.addcmul(U[2:4] * s[i], U[0:2], c[i]), U[4:6]))
+            if i + 1 < n:
+                U = torch.mm(K[i], Y.view(4, 3 * B)).view(6, 3, B)
+                if keep_frames:
+                    zt.append(U[4:6])
+        if keep_frames:
+            if n > 1:
+                zt.append(torch.mm(C.K_last_zt, Y.view(4, 3 * B)).view(2, 3, B))
+            # (n+1, 2, 3, B) -> (2, B, n+1, 3): z axes and origins, each contiguous
+            z, t = torch.stack(zt).permute(1, 3, 0, 2).contiguous().unbind(0)
+            return z.view(lead + (n + 1, 3)), t.view(lead + (n + 1, 3))
+        T = torch.addmm(C.out_bias, Y.view(12, B).t(), C.K_out)  # (B, 16)
+        return T.view(lead + (4, 4))
 
     def fk(self, q: torch.Tensor) -> torch.Tensor:
         """End-effector pose in ``base_link``.
@@ -170,53 +310,52 @@ class Robot(nn.Module):
         Args:
             q: (..., dof) joint angles in radians, float32 or float64, any device.
         Returns:
-            T_base_ee: (..., 4, 4) homogeneous transforms, same dtype and device as ``q``.
+            T_base_ee: (..., 4, 4) homogeneous transforms, same dtype and device as ``q``
+            (differentiable in ``q``).
+        Raises:
+            ValueError: ``q``'s last dimension is not ``dof`` (a shape check, no device sync).
         """
-        return self.base_from_canonical(self.fk_canonical(q))
+        return self._chain(q, canonical=False, keep_frames=False)
 
     def fk_canonical(self, q: torch.Tensor) -> torch.Tensor:
-        """(..., dof) -> (..., 4, 4) pose of ``ee_link`` in the canonical frame F0."""
-        R, t = self._chain(q, keep_frames=False)
-        return _homogeneous(R, t)
+        """(..., dof) -> (..., 4, 4) pose ``T_F0_ee`` of ``ee_link`` in the canonical frame F0."""
+        return self._chain(q, canonical=True, keep_frames=False)
 
     def frames(self, q: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Origins and z axes of the frames F0..Fn in F0 (F(i-1) is joint i's frame, Fn the ee).
+        """Origins and z axes of the frames F0..Fn in F0 (F(i-1) is joint i's frame with z along
+        its URDF axis, Fn the ee frame ``ee_link``).
 
         Args:
             q: (..., dof)
         Returns:
-            origins (..., dof+1, 3) and unit z axes (..., dof+1, 3).
+            origins (..., dof+1, 3) and unit z axes (..., dof+1, 3); origins[..., 0, :] = 0 and
+            zs[..., 0, :] = e_z; the last entries equal ``fk_canonical(q)``'s translation and z.
         """
-        _, _, origins, zs = self._chain(q, keep_frames=True)
-        return origins, zs
+        z, t = self._chain(q, canonical=True, keep_frames=True)
+        return t, z
 
     def base_from_canonical(self, T_F0_x: torch.Tensor) -> torch.Tensor:
-        """Map poses (..., 4, 4) from F0 to ``base_link``."""
-        _, _, T = self._const(T_F0_x.dtype, T_F0_x.device)
-        return T @ T_F0_x
+        """Map poses (..., 4, 4) from F0 to ``base_link``: ``T_base_F0 @ T_F0_x``."""
+        return self._const(T_F0_x.dtype, T_F0_x.device).T_base_F0 @ T_F0_x
 
     def canonical_from_base(self, T_base_x: torch.Tensor) -> torch.Tensor:
-        """Map poses (..., 4, 4) from ``base_link`` to F0."""
-        _, _, T = self._const(T_base_x.dtype, T_base_x.device)
-        R, t = T[:3, :3], T[:3, 3]
-        T_inv = torch.eye(4, dtype=T.dtype, device=T.device)
-        T_inv[:3, :3] = R.T
-        T_inv[:3, 3] = -(R.T @ t)
-        return T_inv @ T_base_x
+        """Map poses (..., 4, 4) from ``base_link`` to F0: ``inv(T_base_F0) @ T_base_x``."""
+        return self._const(T_base_x.dtype, T_base_x.device).T_F0_base @ T_base_x
 
     def sample(self, n: int, generator: torch.Generator | None = None) -> torch.Tensor:
-        """(n, dof) configurations drawn uniformly within the joint limits."""
-        device = self.lower.device
+        """(n, dof) configurations drawn uniformly within the joint limits.
+
+        Uses ``generator`` (on its own device) when given, so equal seeds give equal samples;
+        the result has the robot's dtype and device.
+        """
+        if isinstance(n, bool) or not isinstance(n, int) or n < 0:
+            raise ValueError(f"n must be a non-negative int, got {n!r}")
+        device = generator.device if generator is not None else self.lower.device
         u = torch.rand(n, self.dof, generator=generator, dtype=self.lower.dtype, device=device)
-        return self.lower + u * (self.upper - self.lower)
+        u = u.to(self.lower.device)
+        return torch.addcmul(self.lower, u, self.upper - self.lower)
 
     def within_limits(self, q: torch.Tensor, tol: float = 1e-9) -> torch.Tensor:
         """(..., dof) -> (...) bool: every joint inside its limits (with a small tolerance)."""
         lower, upper = self.lower.to(q), self.upper.to(q)
         return ((q >= lower - tol) & (q <= upper + tol)).all(-1)
-
-
-def _homogeneous(R: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
-    bottom = torch.zeros(R.shape[:-2] + (1, 4), dtype=R.dtype, device=R.device)
-    bottom[..., 0, 3] = 1
-    return torch.cat([torch.cat([R, t.unsqueeze(-1)], -1), bottom], -2)
