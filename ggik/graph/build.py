@@ -14,7 +14,7 @@ import torch
 from torch_geometric.data import Batch, Data
 
 from ..robots import Robot
-from .structure import GraphStructure, _assemble_points, structure
+from .structure import GraphStructure, _assemble_points, _points, structure
 
 __all__ = [
     "points",
@@ -133,9 +133,7 @@ def points(robot: Robot, q: torch.Tensor) -> torch.Tensor:
     """
     _check_robot(robot)
     q = robot.check_q(q)
-    struct = structure(robot)
-    R_ee, _, origins, zs = robot._chain(q, keep_frames=True)
-    return _assemble_points(struct, origins, zs, R_ee)
+    return _points(robot, q, structure(robot))
 
 
 # -- batch assembly -----------------------------------------------------------------------------
@@ -238,8 +236,8 @@ def _set_bookkeeping(batch, num_graphs, slice_dict, inc_dict, num_nodes_list) ->
     batch._store._num_nodes = list(num_nodes_list)
 
 
-def _full_from_chain(struct, R_ee, t_ee, origins, zs, T_base_ee, single, layout=None):
-    pos = _assemble_points(struct, origins, zs, R_ee)  # (B, N, 3)
+def _full_from_chain(struct, T_F0_ee, origins, zs, T_base_ee, single, layout=None):
+    pos = _assemble_points(struct, origins, zs, T_F0_ee[..., :3, 0])  # (B, N, 3)
     B, E = pos.shape[0], struct.num_edges
     src = struct.cast("und_src", None, pos.device)
     dst = struct.cast("und_dst", None, pos.device)
@@ -272,14 +270,6 @@ def _partial_from_canonical(struct, T_F0_ee, T_base_ee, single, layout=None):
     return _graphs(struct, pos, edge_attr, known_node, known_edge, T_base_ee, single, layout)
 
 
-def _homogeneous(R: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
-    T = torch.zeros(R.shape[:-2] + (4, 4), dtype=R.dtype, device=R.device)
-    T[..., :3, :3] = R
-    T[..., :3, 3] = t
-    T[..., 3, 3] = 1
-    return T
-
-
 # -- public builders ----------------------------------------------------------------------------
 
 
@@ -299,9 +289,10 @@ def full_graph(robot: Robot, q: torch.Tensor) -> Data | Batch:
     single = q.ndim == 1
     qb = q.unsqueeze(0) if single else q
     struct = structure(robot)
-    R_ee, t_ee, origins, zs = robot._chain(qb, keep_frames=True)
-    T_base_ee = robot.base_from_canonical(_homogeneous(R_ee, t_ee))
-    return _full_from_chain(struct, R_ee, t_ee, origins, zs, T_base_ee, single)
+    origins, zs = robot.frames(qb)
+    T_F0_ee = robot.fk_canonical(qb)
+    T_base_ee = robot.base_from_canonical(T_F0_ee)
+    return _full_from_chain(struct, T_F0_ee, origins, zs, T_base_ee, single)
 
 
 def partial_graph(robot: Robot, T_goal: torch.Tensor, *, validate: bool = True) -> Data | Batch:
@@ -324,7 +315,9 @@ def partial_graph(robot: Robot, T_goal: torch.Tensor, *, validate: bool = True) 
     if validate or not isinstance(T_goal, torch.Tensor):
         check_pose(T_goal)
         if T_goal.ndim not in (2, 3):
-            raise ValueError(f"T_goal must have shape (4, 4) or (B, 4, 4), got {tuple(T_goal.shape)}")
+            raise ValueError(
+                f"T_goal must have shape (4, 4) or (B, 4, 4), got {tuple(T_goal.shape)}"
+            )
         if T_goal.ndim == 3 and T_goal.shape[0] == 0:
             raise ValueError("T_goal holds no pose (batch size 0)")
     single = T_goal.ndim == 2
@@ -350,11 +343,11 @@ def problem_graphs(robot: Robot, q: torch.Tensor) -> tuple[Data | Batch, Data | 
     single = q.ndim == 1
     qb = q.unsqueeze(0) if single else q
     struct = structure(robot)
-    R_ee, t_ee, origins, zs = robot._chain(qb, keep_frames=True)
-    T_F0_ee = _homogeneous(R_ee, t_ee)
+    origins, zs = robot.frames(qb)
+    T_F0_ee = robot.fk_canonical(qb)
     T_base_ee = robot.base_from_canonical(T_F0_ee)
     layout = None if single else _layout(struct, qb.shape[0], qb.device)
-    full = _full_from_chain(struct, R_ee, t_ee, origins, zs, T_base_ee, single, layout)
+    full = _full_from_chain(struct, T_F0_ee, origins, zs, T_base_ee, single, layout)
     partial = _partial_from_canonical(struct, T_F0_ee, T_base_ee, single, layout)
     return full, partial
 

@@ -89,8 +89,12 @@ class GraphStructure:
         slot = torch.maximum(slot, slot.T)
         self.edge_to_und = slot[src, tgt]
 
-        self.lower = robot.lower.detach().to("cpu", f64).clone()
-        self.upper = robot.upper.detach().to("cpu", f64).clone()
+        # float64 masters where the robot keeps them (exact whatever its dtype)
+        limits = getattr(robot, "limits64", None)
+        if limits is None:
+            limits = torch.stack([robot.lower, robot.upper])
+        self.lower = limits[0].detach().to("cpu", f64).clone()
+        self.upper = limits[1].detach().to("cpu", f64).clone()
 
         # --- constant distances, detected numerically on random configurations -------------
         gen = torch.Generator().manual_seed(_DETECT_SEED)
@@ -208,18 +212,21 @@ def _needs_rn(robot: Robot) -> bool:
 
 def _points(robot: Robot, q: torch.Tensor, struct: GraphStructure) -> torch.Tensor:
     """(..., dof) -> (..., N, 3) node positions in F0 (see :func:`ggik.graph.points`)."""
-    R_ee, _, origins, zs = robot._chain(q, keep_frames=True)
-    return _assemble_points(struct, origins, zs, R_ee)
+    origins, zs = robot.frames(q)
+    x_ee = robot.fk_canonical(q)[..., :3, 0] if struct.has_rn else None
+    return _assemble_points(struct, origins, zs, x_ee)
 
 
-def _assemble_points(struct: GraphStructure, origins, zs, R_ee) -> torch.Tensor:
+def _assemble_points(struct: GraphStructure, origins, zs, x_ee) -> torch.Tensor:
+    """Node positions from the frames' origins and z axes (..., n+1, 3) and, with r_n, the EE
+    frame's x axis (..., 3)."""
     lead = origins.shape[:-2]
     o, z = origins[..., 1:, :], zs[..., 1:, :]
     joints = torch.stack([o, o + z], -2).reshape(lead + (2 * struct.dof, 3))
     base = struct.cast("base_points", origins.dtype, origins.device).expand(lead + (4, 3))
     parts = [base, joints]
     if struct.has_rn:
-        parts.append((origins[..., -1, :] + R_ee[..., :, 0]).unsqueeze(-2))
+        parts.append((origins[..., -1, :] + x_ee).unsqueeze(-2))
     return torch.cat(parts, -2)
 
 
