@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from importlib import resources
 from pathlib import Path
 
@@ -26,7 +27,7 @@ def list_robots() -> list[str]:
 
 
 def builtin_urdf_path(name: str) -> Path:
-    """Path of a built-in robot's URDF file."""
+    """Path of a built-in robot's kinematics-only URDF file (shipped inside the package)."""
     if name not in _BUILTIN:
         raise RobotError(f"unknown robot {name!r}; built-in robots: {', '.join(list_robots())}")
     return Path(str(resources.files("ggik.robots") / "urdf" / f"{name}.urdf"))
@@ -39,20 +40,24 @@ def load_robot(
 
     Args:
         name_or_path: one of :func:`list_robots`, or a path to a ``.urdf`` file.
-        base_link, ee_link: chain ends; chosen automatically when the tree is unambiguous.
+        base_link, ee_link: chain ends. For a file they default to the tree's root and its
+            only leaf below ``base_link`` (an error lists the candidates where that is
+            ambiguous); for a built-in robot, to the links of the design table.
     Returns:
         a :class:`Robot` (float32 buffers; ``.double()`` for float64).
     Raises:
         RobotError: unknown name, unreadable file, or a chain ggik cannot handle.
     """
-    key = str(name_or_path)
+    if not isinstance(name_or_path, (str, os.PathLike)):
+        raise TypeError(f"load_robot expects a robot name or a URDF path, got {name_or_path!r}")
+    key = os.fspath(name_or_path)
     if key in _BUILTIN and not Path(key).is_file():
         base, ee = _BUILTIN[key]
         chain = read_chain(builtin_urdf_path(key), base_link or base, ee_link or ee)
-        robot = Robot(chain, source=key)
-        robot.name = key
-        return robot
+        return Robot(chain, source=key, name=key)
     path = Path(key).expanduser()
+    if path.is_dir():
+        raise RobotError(f"{key!r} is a directory, not a URDF file or a built-in robot name")
     if path.suffix.lower() not in (".urdf", ".xml") and not path.is_file():
         raise RobotError(
             f"unknown robot {key!r}: not a built-in name ({', '.join(list_robots())}) "

@@ -270,8 +270,8 @@ class Robot(nn.Module):
         R_z(q1) (and the base transform for ``canonical=False``) is folded into U_1's constants;
         the last A_n is folded into the GEMM that also writes the (B, 4, 4) output.
 
-        Returns T (..., 4, 4) or, with ``keep_frames``, z axes and origins (..., dof+1, 3) of
-        F0..Fn (``canonical`` only).
+        Returns T (..., 4, 4) and, with ``keep_frames``, the z axes and origins (..., dof+1, 3)
+        of F0..Fn (meaningful with ``canonical`` only).
         """
         q = self._checked(q)
         C = self._const(q.dtype, q.device)
@@ -295,14 +295,14 @@ class Robot(nn.Module):
                 U = torch.mm(K[i], Y.view(4, 3 * B)).view(6, 3, B)
                 if keep_frames:
                     zt.append(U[4:6])
-        if keep_frames:
-            if n > 1:
-                zt.append(torch.mm(C.K_last_zt, Y.view(4, 3 * B)).view(2, 3, B))
-            # (n+1, 2, 3, B) -> (2, B, n+1, 3): z axes and origins, each contiguous
-            z, t = torch.stack(zt).permute(1, 3, 0, 2).contiguous().unbind(0)
-            return z.view(lead + (n + 1, 3)), t.view(lead + (n + 1, 3))
-        T = torch.addmm(C.out_bias, Y.view(12, B).t(), C.K_out)  # (B, 16)
-        return T.view(lead + (4, 4))
+        T = torch.addmm(C.out_bias, Y.view(12, B).t(), C.K_out).view(lead + (4, 4))
+        if not keep_frames:
+            return T
+        if n > 1:
+            zt.append(torch.mm(C.K_last_zt, Y.view(4, 3 * B)).view(2, 3, B))
+        # (n+1, 2, 3, B) -> (2, B, n+1, 3): z axes and origins, each contiguous
+        z, t = torch.stack(zt).permute(1, 3, 0, 2).contiguous().unbind(0)
+        return T, z.view(lead + (n + 1, 3)), t.view(lead + (n + 1, 3))
 
     def fk(self, q: torch.Tensor) -> torch.Tensor:
         """End-effector pose in ``base_link``.
@@ -331,8 +331,17 @@ class Robot(nn.Module):
             origins (..., dof+1, 3) and unit z axes (..., dof+1, 3); origins[..., 0, :] = 0 and
             zs[..., 0, :] = e_z; the last entries equal ``fk_canonical(q)``'s translation and z.
         """
-        z, t = self._chain(q, canonical=True, keep_frames=True)
+        _, z, t = self._chain(q, canonical=True, keep_frames=True)
         return t, z
+
+    def frames_and_pose(self, q: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """``frames(q)`` and ``fk_canonical(q)`` from one pass along the chain.
+
+        Returns:
+            origins (..., dof+1, 3), z axes (..., dof+1, 3) and T_F0_ee (..., 4, 4), all in F0.
+        """
+        T, z, t = self._chain(q, canonical=True, keep_frames=True)
+        return t, z, T
 
     def base_from_canonical(self, T_F0_x: torch.Tensor) -> torch.Tensor:
         """Map poses (..., 4, 4) from F0 to ``base_link``: ``T_base_F0 @ T_F0_x``."""

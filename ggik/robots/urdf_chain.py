@@ -44,10 +44,22 @@ class Chain:
 
 
 def _load_urdf(path: Path):
+    import xml.etree.ElementTree as ET
+
     import yourdfpy
 
     if not path.is_file():
-        raise RobotError(f"URDF file not found: {path}")
+        what = "is a directory, not a URDF file" if path.is_dir() else "not found"
+        raise RobotError(f"URDF file {what}: {path}")
+    # Check the XML ourselves first: yourdfpy's errors for a broken file are obscure.
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        raise RobotError(f"URDF file {path} is not well-formed XML: {exc}") from None
+    except OSError as exc:
+        raise RobotError(f"cannot read URDF file {path}: {exc}") from None
+    if root.tag != "robot":
+        raise RobotError(f"{path} is not a URDF file: root element <{root.tag}>, expected <robot>")
     # yourdfpy logs a warning per unknown attribute (dynamics, gazebo tags); they are harmless.
     logger = logging.getLogger("yourdfpy")
     level = logger.level
@@ -60,8 +72,8 @@ def _load_urdf(path: Path):
             load_collision_meshes=False,
             build_collision_scene_graph=False,
         )
-    except Exception as exc:  # yourdfpy/lxml raise many types for a broken file
-        raise RobotError(f"cannot read URDF file {path}: {exc}") from None
+    except Exception as exc:  # yourdfpy raises many types for bad attribute values
+        raise RobotError(f"cannot read URDF file {path}: {type(exc).__name__}: {exc}") from None
     finally:
         logger.setLevel(level)
 
@@ -79,37 +91,48 @@ def read_chain(path: str | Path, base_link: str | None = None, ee_link: str | No
     links = [link.name for link in robot.links]
     if not links:
         raise RobotError(f"URDF file {path} has no links")
+    link_set = set(links)
     joint_of_child = {}
     children: dict[str, list] = {name: [] for name in links}
     for joint in robot.joints:
+        for role, link in (("parent", joint.parent), ("child", joint.child)):
+            if link not in link_set:
+                raise RobotError(f"joint {joint.name!r} in {path} has unknown {role} link {link!r}")
         if joint.child in joint_of_child:
             raise RobotError(f"link {joint.child!r} has two parent joints in {path}")
         joint_of_child[joint.child] = joint
-        children.setdefault(joint.parent, []).append(joint.child)
+        children[joint.parent].append(joint.child)
 
-    roots = [name for name in links if name not in joint_of_child]
     if base_link is None:
+        roots = [name for name in links if name not in joint_of_child]
         if len(roots) != 1:
-            raise RobotError(f"{path} has several root links {roots}; pass base_link=")
+            problem = (
+                "no root link (the joints form a cycle)" if not roots else "several root links"
+            )
+            raise RobotError(f"{path} has {problem} {roots}; pass base_link=")
         base_link = roots[0]
-    elif base_link not in children:
+    elif base_link not in link_set:
         raise RobotError(f"base_link {base_link!r} is not a link of {path}; links: {links}")
 
-    below: list[str] = []
+    below: list[str] = []  # base_link's subtree, depth first
+    seen = set()
     stack = [base_link]
     while stack:
         link = stack.pop()
+        if link in seen:  # only possible in a cyclic (invalid) file
+            raise RobotError(f"the joints of {path} form a cycle through link {link!r}")
+        seen.add(link)
         below.append(link)
-        stack.extend(children.get(link, []))
+        stack.extend(children[link])
     if ee_link is None:
-        leaves = [name for name in below if not children.get(name)]
+        leaves = [name for name in below if not children[name]]
         if len(leaves) != 1:
             raise RobotError(
                 f"the end effector below {base_link!r} in {path} is ambiguous; "
                 f"pass ee_link= (candidate leaf links: {sorted(leaves)})"
             )
         ee_link = leaves[0]
-    elif ee_link not in children:
+    elif ee_link not in link_set:
         raise RobotError(f"ee_link {ee_link!r} is not a link of {path}; links: {links}")
     elif ee_link not in below:
         raise RobotError(f"ee_link {ee_link!r} is not below base_link {base_link!r} in {path}")
@@ -128,6 +151,8 @@ def read_chain(path: str | Path, base_link: str | None = None, ee_link: str | No
     T_acc = np.eye(4)
     for joint in path_joints:
         origin = np.eye(4) if joint.origin is None else np.asarray(joint.origin, dtype=np.float64)
+        if not np.isfinite(origin).all():
+            raise RobotError(f"joint {joint.name!r} in {path} has a non-finite origin")
         if joint.type == "fixed":
             T_acc = T_acc @ origin
             continue
