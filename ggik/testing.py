@@ -1,4 +1,5 @@
-"""Test helpers shipped with the package: E(3) equivariance checks in the style of e3nn."""
+"""Test helpers shipped with the package: E(3) equivariance checks in the style of e3nn, and
+toy graphs with the fields of :mod:`ggik.graph`'s."""
 
 from __future__ import annotations
 
@@ -6,8 +7,16 @@ from collections.abc import Callable, Mapping, Sequence
 
 import torch
 from torch import Tensor
+from torch_geometric.data import Batch, Data
 
-__all__ = ["random_isometry", "equivariance_error", "assert_equivariant", "DEFAULT_ATOL"]
+__all__ = [
+    "random_isometry",
+    "equivariance_error",
+    "assert_equivariant",
+    "DEFAULT_ATOL",
+    "random_problem",
+    "random_batch",
+]
 
 #: absolute tolerance per dtype (the relative one is the same number)
 DEFAULT_ATOL: dict[torch.dtype, float] = {
@@ -165,3 +174,73 @@ def assert_equivariant(
             f"not E(3)-equivariant ({dtype}, reflection={reflection}):\n" + "\n".join(report)
         )
     return worst
+
+
+def random_problem(
+    num_nodes: int,
+    *,
+    generator: torch.Generator | None = None,
+    dtype: torch.dtype = torch.float64,
+) -> tuple[Data, Data]:
+    """A toy ``(full, partial)`` pair with the fields of :mod:`ggik.graph`'s graphs, for tests
+    that need no robot: random positions, a complete directed graph without self-loops,
+    ``edge_attr`` (E, 1) distances, ``h`` (N, 4) = one-hot type (base / joint / end effector)
+    + anchor flag (the same in both graphs).
+
+    The first four nodes are base anchors and the last two end-effector anchors (known in the
+    partial graph); the partial graph puts the other nodes at node 0's position and keeps the
+    distances between known nodes plus a random third of the rest.
+    """
+    N = num_nodes
+    if N < 7:
+        raise ValueError(f"random_problem needs at least 7 nodes, got {N}")
+    i, j = torch.meshgrid(torch.arange(N), torch.arange(N), indexing="ij")
+    off_diagonal = i != j
+    edge_index = torch.stack([j[off_diagonal], i[off_diagonal]])  # (2, N(N-1)), j -> i
+    src, dst = edge_index
+    pos = torch.randn(N, 3, generator=generator, dtype=torch.float64).to(dtype)
+    dist = (pos[src] - pos[dst]).norm(dim=-1, keepdim=True)
+
+    node_type = torch.ones(N, dtype=torch.long)
+    node_type[:4], node_type[-2:] = 0, 2
+    known_node = node_type != 1
+    one_hot = torch.nn.functional.one_hot(node_type, 3).to(dtype)
+    h = torch.cat([one_hot, known_node[:, None].to(dtype)], dim=-1)  # same in both graphs
+
+    pair_known = torch.rand(N, N, generator=generator) < 1 / 3
+    pair_known = pair_known | pair_known.t()  # a distance is known both ways
+    known_edge = (known_node[src] & known_node[dst]) | pair_known[src, dst]
+    pos_partial = torch.where(known_node[:, None], pos, pos[0])
+
+    full = Data(
+        pos=pos,
+        h=h,
+        edge_index=edge_index,
+        edge_attr=dist,
+        known_node=torch.ones(N, dtype=torch.bool),
+        known_edge=torch.ones(edge_index.size(1), dtype=torch.bool),
+        num_nodes=N,
+    )
+    partial = Data(
+        pos=pos_partial,
+        h=h,
+        edge_index=edge_index,
+        edge_attr=dist * known_edge[:, None],
+        known_node=known_node,
+        known_edge=known_edge,
+        num_nodes=N,
+    )
+    return full, partial
+
+
+def random_batch(
+    sizes: Sequence[int],
+    *,
+    generator: torch.Generator | None = None,
+    dtype: torch.dtype = torch.float64,
+) -> tuple[Batch, Batch, list[Data], list[Data]]:
+    """``(full_batch, partial_batch, fulls, partials)`` of :func:`random_problem` graphs of the
+    given node counts."""
+    pairs = [random_problem(n, generator=generator, dtype=dtype) for n in sizes]
+    fulls, partials = [f for f, _ in pairs], [p for _, p in pairs]
+    return Batch.from_data_list(fulls), Batch.from_data_list(partials), fulls, partials

@@ -152,8 +152,8 @@ class GCNLayer(_ConvBlock):
         ffn_ratio (float): feed-forward width / F (0: no feed-forward half). (default: 3.0)
         add_self_loops (bool): add :math:`i \to i`. (default: ``True``)
         improved (bool): self-loops of weight 2. (default: ``False``)
-        normalize (bool): symmetric degree normalisation (else a plain sum). (default:
-            ``True``)
+        normalize (bool): symmetric degree normalisation (else a plain sum; needs
+            ``add_self_loops=False``). (default: ``True``)
 
     Shapes: h (N, F), pos (N, 3) -> h (N, F), pos (N, 3) unchanged.
     """
@@ -179,6 +179,11 @@ class GCNLayer(_ConvBlock):
         self.normalize = check_bool("normalize", normalize)
         if improved and not (add_self_loops and normalize):
             raise ValueError("improved=True needs add_self_loops=True and normalize=True")
+        if add_self_loops and not normalize:
+            raise ValueError(
+                "normalize=False needs add_self_loops=False (GCNConv adds self-loops only "
+                "while normalising)"
+            )
         self.conv = GCNConv(
             channels,
             channels,
@@ -187,6 +192,14 @@ class GCNLayer(_ConvBlock):
             normalize=normalize,
         )
         self.reset_parameters()
+
+    def _conv(self, x: Tensor, edge_index: Tensor, edge_attr: Tensor | None) -> Tensor:
+        if self.improved:
+            # PyG 2.8's gcn_norm ignores the self-loop fill value 2 unless edge weights are
+            # given, so ``improved`` would silently do nothing without explicit unit weights.
+            ones = x.new_ones(edge_index.size(1))
+            return self.conv(x, edge_index, ones)
+        return self.conv(x, edge_index)
 
 
 @register_layer("gat")

@@ -1,0 +1,356 @@
+"""The CVAE: loss terms against an independent oracle, exact E(3) equivariance of the whole EGNN
+model, batched sampling = one goal at a time, config round trips, bad input."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+import torch
+from torch.distributions import Categorical, Independent, MixtureSameFamily, Normal
+from torch.testing import assert_close
+from torch_geometric.data import Batch
+from torch_geometric.utils import scatter
+
+import ggik
+import ggik.models.cvae as cvae_module
+from ggik.graph import concat_batches, problem_graphs
+from ggik.models import CVAE, PAPER_CONFIG
+from ggik.testing import assert_equivariant, random_batch
+
+ARCHS = ["egnn", "sage", "gat", "gcn", "mpnn"]
+SIZES = (9, 7, 8)  # mixed graph sizes in one batch
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    # Tiny graphs: intra-op threads only add synchronisation, which costs 10-100x on a shared CPU.
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+def small_cvae(arch: str = "egnn", seed: int = 0, **options) -> CVAE:
+    torch.manual_seed(seed)
+    kwargs = dict(hidden_channels=8, num_layers=2, latent_channels=3, num_components=4)
+    kwargs.update(options)
+    return CVAE(arch=arch, **kwargs).double()
+
+
+def toy(sizes=SIZES, seed=0, dtype=torch.float64):
+    return random_batch(sizes, generator=torch.Generator().manual_seed(seed), dtype=dtype)
+
+
+def gen(seed: int = 0) -> torch.Generator:
+    return torch.Generator().manual_seed(seed)
+
+
+def with_pos(graph, pos):
+    moved = graph.clone()
+    moved.pos = pos
+    return moved
+
+
+def robot_batch(dtype=torch.float64):
+    """A mixed Panda (7 joints, N = 18) + UR10 (6 joints, N = 16) batch from ggik.graph."""
+    fulls, partials = [], []
+    for name, count in (("panda", 2), ("ur10", 3)):
+        robot = ggik.load_robot(name).to(dtype)
+        q = robot.sample(count, generator=gen(1)).to(dtype)
+        full, partial = problem_graphs(robot, q)
+        fulls.append(full)
+        partials.append(partial)
+    return concat_batches(fulls), concat_batches(partials)
+
+
+# -- the loss ---------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("arch", ARCHS)
+def test_loss_terms_and_every_parameter_trains(arch):
+    model = small_cvae(arch)
+    full, partial, _, _ = toy()
+    out = model.loss(full, partial, generator=gen())
+    assert set(out) == {"loss", "recon", "kl", "elbo"}
+    for key, value in out.items():
+        assert value.dim() == 0 and torch.isfinite(value), key
+    assert out["recon"] > 0
+    out["loss"].backward()
+    missing = [n for n, p in model.named_parameters() if p.grad is None or not p.grad.any()]
+    assert not missing, f"parameters without gradient (DDP would fail): {missing}"
+
+
+@pytest.mark.parametrize("arch", ["egnn", "gat"])
+def test_loss_matches_an_independent_oracle(arch):
+    S, beta, anchor_weight = 3, 0.7, 2.5
+    model = small_cvae(arch, kl_samples=S, beta=beta, anchor_weight=anchor_weight)
+    full, partial, _, _ = toy()
+    out = model.loss(full, partial, generator=gen(4))
+
+    # recompute every term from the three networks with torch.distributions
+    N, B, L = full.num_nodes, full.num_graphs, model.latent_channels
+    eps = torch.randn((S, N, L), generator=gen(4), dtype=torch.float64)
+    mu_q, sigma_q = model.posterior(full)
+    log_pi, mu_p, sigma_p = model.prior(partial)
+    z = mu_q + sigma_q * eps
+    log_q = Independent(Normal(mu_q, sigma_q), 1).log_prob(z)
+    mixture = MixtureSameFamily(Categorical(logits=log_pi), Independent(Normal(mu_p, sigma_p), 1))
+    kl = scatter((log_q - mixture.log_prob(z)).mean(0), full.batch, dim_size=B, reduce="sum")
+    pos_hat = model.decode(z[0], partial)
+    log_lik = Normal(pos_hat, torch.ones_like(pos_hat)).log_prob(full.pos).sum(-1)
+    log_lik = scatter(log_lik, full.batch, dim_size=B, reduce="sum")
+    weight = torch.where(partial.known_node, anchor_weight, 1.0)
+    sse = (pos_hat - full.pos).square().sum(-1)
+    recon = 0.5 * scatter(weight * sse, full.batch, dim_size=B, reduce="sum")
+
+    assert_close(out["kl"], kl.mean())
+    assert_close(out["recon"], recon.mean())
+    assert_close(out["elbo"], (log_lik - kl).mean())
+    assert_close(out["loss"], recon.mean() + beta * kl.mean())
+
+
+def test_loss_options():
+    full, partial, _, _ = toy()
+    base = small_cvae().loss(full, partial, generator=gen())
+    assert_close(base["loss"], base["recon"] + base["kl"])
+
+    out = small_cvae(beta=0.0).loss(full, partial, generator=gen())
+    assert_close(out["loss"], out["recon"])
+    assert_close(out["kl"], base["kl"])
+
+    out = small_cvae(free_bits=1e3).loss(full, partial, generator=gen())
+    assert_close(out["loss"], out["recon"] + 1e3 * full.num_nodes / full.num_graphs)
+    assert_close(out["kl"], base["kl"])
+
+    out = small_cvae(anchor_weight=0.0).loss(full, partial, generator=gen())
+    assert out["recon"] < base["recon"]
+    assert_close(out["elbo"], base["elbo"])  # the ELBO is unweighted
+
+    out = small_cvae(kl_samples=8).loss(full, partial, generator=gen())
+    assert not torch.allclose(out["kl"], base["kl"])
+
+    out = small_cvae(min_scale=0.5).loss(full, partial, generator=gen())
+    assert not torch.allclose(out["kl"], base["kl"])
+
+
+def test_bad_options_raise():
+    with pytest.raises(TypeError, match="bogus"):
+        CVAE(bogus=1)
+    with pytest.raises(ValueError, match="unknown layer 'transformer'"):
+        CVAE(arch="transformer")
+    with pytest.raises(ValueError, match="unknown option"):
+        CVAE(arch="egnn", layer_options={"heads": 2})
+    for option, value in (
+        ("kl_samples", 0),
+        ("beta", -1.0),
+        ("free_bits", "1"),
+        ("hidden_channels", 0),
+        ("anchor_weight", float("nan")),
+    ):
+        with pytest.raises(ValueError, match=option):
+            CVAE(**{option: value})
+
+
+def test_bad_inputs_raise():
+    model = small_cvae()
+    full, partial, fulls, partials = toy()
+    with pytest.raises(ValueError, match="same problems"):
+        model.loss(full, Batch.from_data_list(partials[:2]))
+    with pytest.raises(ValueError, match="float32"):
+        model.loss(*toy(dtype=torch.float32)[:2])
+    with pytest.raises(ValueError, match="num_samples"):
+        model.sample(partial, 0)
+    with pytest.raises(ValueError, match="z must be"):
+        model.decode(torch.zeros(3, 3, dtype=torch.float64), partial)
+    bad = partial.clone()
+    bad.h = bad.h[:, :3]
+    with pytest.raises(ValueError, match=r"partial\.h"):
+        model.sample(bad, 2)
+    bad = partial.clone()
+    del bad.known_edge
+    with pytest.raises(ValueError, match="known_edge"):
+        model.sample(bad, 2)
+    with pytest.raises(ValueError, match="Data or Batch"):
+        model.sample(partial.pos, 2)
+
+
+# -- E(3) equivariance of the whole model -----------------------------------------------------
+
+EGNN_OPTIONS = [
+    {"coord_init_gain": 1.0},  # large coordinate steps, so the check has teeth
+    {"coord_init_gain": 1.0, "tanh": True, "normalize": True, "coords_agg": "sum"},
+]
+
+
+def cvae_outputs(model, full, partial, z):
+    """Everything the CVAE computes, as functions of the full and partial positions."""
+
+    def fn(pos_full, pos_partial):
+        f, p = with_pos(full, pos_full), with_pos(partial, pos_partial)
+        mu_q, sigma_q = model.posterior(f)
+        log_pi, mu_p, sigma_p = model.prior(p)
+        out = model.loss(f, p, generator=gen(2))
+        return {
+            "mu_q": mu_q,
+            "sigma_q": sigma_q,
+            "log_pi": log_pi,
+            "mu_p": mu_p,
+            "sigma_p": sigma_p,
+            **out,
+            "decoded": model.decode(z, p),
+            "samples": model.sample(p, 3, generator=gen(3)),
+        }
+
+    kinds = dict.fromkeys(["mu_q", "sigma_q", "log_pi", "mu_p", "sigma_p"], "invariant")
+    kinds.update(dict.fromkeys(["loss", "recon", "kl", "elbo"], "invariant"))
+    kinds.update(decoded="point", samples="point")
+    return fn, kinds
+
+
+@pytest.mark.parametrize("options", EGNN_OPTIONS)
+def test_egnn_cvae_is_exactly_e3_equivariant(options):
+    model = small_cvae("egnn", layer_options=options)
+    full, partial, _, _ = toy()
+    z = torch.randn(full.num_nodes, model.latent_channels, generator=gen(9), dtype=torch.float64)
+    fn, kinds = cvae_outputs(model, full, partial, z)
+    errors = assert_equivariant(fn, (full.pos, partial.pos), kinds, atol=1e-9, rtol=1e-9)
+    assert set(errors) == set(kinds)
+
+
+def test_egnn_cvae_on_robot_graphs_is_exactly_e3_equivariant():
+    model = small_cvae("egnn", layer_options={"coord_init_gain": 1.0})
+    full, partial = robot_batch()
+    z = torch.randn(full.num_nodes, model.latent_channels, generator=gen(9), dtype=torch.float64)
+    fn, kinds = cvae_outputs(model, full, partial, z)
+    assert_equivariant(fn, (full.pos, partial.pos), kinds, atol=1e-9, rtol=1e-9, num_trials=2)
+
+
+@pytest.mark.parametrize("arch", ["mpnn", "sage"])
+def test_non_equivariant_archs_fail_the_same_check(arch):
+    model = small_cvae(arch)
+    full, partial, _, _ = toy()
+    with pytest.raises(AssertionError, match=r"output \(point\).*FAIL"):
+        assert_equivariant(
+            lambda p: model.sample(with_pos(partial, p), 2, generator=gen()),
+            partial.pos,
+            "point",
+            num_trials=1,
+        )
+
+
+# -- sampling -----------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("arch", ARCHS)
+def test_sample_batch_equals_one_goal_at_a_time(arch):
+    model = small_cvae(arch).eval()
+    _, partial, _, partials = toy()
+    L = 5
+    samples = model.sample(partial, L, generator=gen(3))
+    assert samples.shape == (L, partial.num_nodes, 3)
+    for b, single in enumerate(partials):
+        nodes = slice(int(partial.ptr[b]), int(partial.ptr[b + 1]))
+        alone = model.sample(single, L, generator=gen(3))  # a Data, generator reset
+        assert_close(samples[:, nodes], alone, rtol=1e-10, atol=1e-10)
+    # samples differ from one another and do not just echo the input
+    assert (samples[0] - samples[1]).abs().max() > 1e-6
+    assert (samples - partial.pos).abs().max() > 1e-6
+
+
+def test_sample_in_chunks_equals_one_pass(monkeypatch):
+    model = small_cvae()
+    _, partial, _, _ = toy()
+    one_pass = model.sample(partial, 6, generator=gen(5))
+    monkeypatch.setattr(cvae_module, "_DECODE_EDGE_BUDGET", 2 * partial.edge_index.size(1))
+    chunked = model.sample(partial, 6, generator=gen(5))
+    assert_close(chunked, one_pass, rtol=1e-12, atol=1e-12)
+
+
+def test_sample_robot_batch_equals_one_goal_at_a_time():
+    model = small_cvae("egnn").eval()
+    _, partial = robot_batch()
+    samples = model.sample(partial, 4, generator=gen(8))
+    for b, single in enumerate(partial.to_data_list()):
+        nodes = slice(int(partial.ptr[b]), int(partial.ptr[b + 1]))
+        alone = model.sample(Batch.from_data_list([single]), 4, generator=gen(8))
+        assert_close(samples[:, nodes], alone, rtol=1e-10, atol=1e-10)
+
+
+def test_sample_runs_without_autograd_and_respects_the_default_rng():
+    model = small_cvae()
+    _, partial, _, _ = toy()
+    torch.manual_seed(4)
+    a = model.sample(partial, 2)
+    torch.manual_seed(4)
+    b = model.sample(partial, 2)
+    assert not a.requires_grad
+    assert torch.equal(a, b)
+
+
+# -- robot graphs, config -----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("arch", ARCHS)
+def test_robot_batch_loss_and_float32(arch):
+    torch.manual_seed(0)
+    model = CVAE(arch=arch, hidden_channels=8, num_layers=2)
+    full, partial = robot_batch(torch.float32)
+    out = model.loss(full, partial)
+    assert all(torch.isfinite(v) for v in out.values())
+    out["loss"].backward()
+    assert model.sample(partial, 2).shape == (2, partial.num_nodes, 3)
+
+
+def test_config_round_trip():
+    model = small_cvae("gat", layer_options={"heads": 2}, beta=0.5)
+    config = model.config
+    assert json.loads(json.dumps(config)) == config  # plain types only
+    torch.manual_seed(0)
+    rebuilt = CVAE(**config).double()
+    for (k, a), (_, b) in zip(
+        model.state_dict().items(), rebuilt.state_dict().items(), strict=True
+    ):
+        assert torch.equal(a, b), k
+    config["layer_options"]["heads"] = 4  # the returned dict is a copy
+    assert model.config["layer_options"] == {"heads": 2}
+
+    other = CVAE(**model.config).double()
+    other.load_state_dict(model.state_dict())
+    _, partial, _, _ = toy()
+    assert torch.equal(other.sample(partial, 3, gen(1)), model.sample(partial, 3, gen(1)))
+    assert "arch='gat'" in repr(model)
+
+
+def test_default_and_paper_sizes():
+    default, paper = CVAE(), CVAE(**PAPER_CONFIG)
+    assert (default.hidden_channels, default.num_layers) == (64, 3)
+    assert (paper.hidden_channels, paper.num_layers) == (128, 5)
+    assert (paper.latent_channels, paper.num_components) == (16, 16)
+    n_default = sum(p.numel() for p in default.parameters())
+    n_paper = sum(p.numel() for p in paper.parameters())
+    assert 1e5 < n_default < n_paper
+
+
+def test_parameter_counts_match_across_archs():
+    counts = {arch: sum(p.numel() for p in CVAE(arch=arch).parameters()) for arch in ARCHS}
+    ref = counts["egnn"]
+    for count in counts.values():
+        assert abs(count / ref - 1) <= 0.25, counts
+
+
+def test_a_few_steps_reduce_the_loss():
+    torch.manual_seed(0)
+    model = CVAE(hidden_channels=16, num_layers=2, latent_channels=4, num_components=2)
+    full, partial, _, _ = toy(sizes=(9, 8, 9, 7), dtype=torch.float32)
+    optim = torch.optim.AdamW(model.parameters(), lr=3e-3)
+    losses = []
+    for step in range(40):
+        out = model.loss(full, partial, generator=gen(step))
+        optim.zero_grad()
+        out["loss"].backward()
+        optim.step()
+        losses.append(out["loss"].item())
+    first, last = sum(losses[:5]) / 5, sum(losses[-5:]) / 5
+    assert math.isfinite(last) and last < 0.7 * first, (first, last)
