@@ -3,7 +3,11 @@
 from __future__ import annotations
 
 import math
+import os
+import subprocess
+import sys
 
+import numpy as np
 import pytest
 import torch
 from torch import nn
@@ -171,7 +175,7 @@ def test_bad_goals_raise_goal_error(panda, goals):
 
 
 def test_checkpoint_errors_are_clear(tmp_path):
-    with pytest.raises(CheckpointError, match="does not exist"):
+    with pytest.raises(CheckpointError, match="not found"):
         IKSolver.from_checkpoint(tmp_path / "missing.ckpt")
     corrupt = tmp_path / "corrupt.ckpt"
     corrupt.write_bytes(b"\x80\x04not really a checkpoint" * 10)
@@ -179,7 +183,7 @@ def test_checkpoint_errors_are_clear(tmp_path):
         IKSolver.from_checkpoint(corrupt)
     other = tmp_path / "other.ckpt"
     torch.save({"weights": torch.zeros(2)}, other)
-    with pytest.raises(CheckpointError, match="not a ggik Lightning checkpoint"):
+    with pytest.raises(CheckpointError, match="not a Lightning checkpoint"):
         IKSolver.from_checkpoint(other)
 
 
@@ -189,3 +193,163 @@ def test_pretrained_missing_is_a_clear_error():
     else:
         with pytest.raises(CheckpointError, match="no pretrained checkpoint"):
             IKSolver.pretrained()
+
+
+# -- with the real model: a tiny, randomly initialised GGIK --------------------------------------
+
+
+def save_tiny_checkpoint(path, seed=0):
+    """A Lightning-format checkpoint of a tiny random GGIK, written without a Trainer."""
+    import lightning
+
+    from ggik.training import GGIK
+
+    torch.manual_seed(seed)
+    model = GGIK(
+        model={"hidden_channels": 8, "num_layers": 1, "latent_channels": 4, "num_components": 2},
+        data={"robots": ["panda", "ur10"]},
+    )
+    ckpt = {
+        "state_dict": model.state_dict(),
+        "hyper_parameters": dict(model.hparams),
+        "pytorch-lightning_version": lightning.__version__,
+    }
+    model.on_save_checkpoint(ckpt)
+    torch.save(ckpt, path)
+    return path
+
+
+@pytest.fixture(scope="module")
+def tiny_ckpt(tmp_path_factory):
+    return save_tiny_checkpoint(tmp_path_factory.mktemp("ckpt") / "tiny.ckpt")
+
+
+def test_real_model_batch_equals_single(tiny_ckpt, panda, goals):
+    solver = IKSolver.from_checkpoint(tiny_ckpt)
+    assert solver.device == torch.device("cpu")
+    batched = solver.solve(panda, goals, num_samples=6, generator=torch.Generator().manual_seed(3))
+    for b in range(goals.shape[0]):
+        single = solver.solve(
+            panda, goals[b], num_samples=6, generator=torch.Generator().manual_seed(3)
+        )
+        torch.testing.assert_close(single.q[0], batched.q[b])
+        torch.testing.assert_close(single.position_error[0], batched.position_error[b])
+    # chunking the goals into several model passes changes nothing either
+    chunked = solver.solve(
+        panda,
+        goals,
+        num_samples=6,
+        generator=torch.Generator().manual_seed(3),
+        max_graphs_per_pass=6,
+    )
+    torch.testing.assert_close(chunked.q, batched.q)
+
+
+def test_real_model_on_an_unseen_urdf_robot(tiny_ckpt, erd_robots):
+    # the UR5 of example-robot-data (never trained on; it needs the extra r_n anchor)
+    robot = ggik.load_robot(
+        erd_robots / "ur_description/urdf/ur5_robot.urdf", base_link="base_link", ee_link="tool0"
+    )
+    solver = IKSolver.from_checkpoint(tiny_ckpt)
+    T = robot.fk(robot.sample(2, torch.Generator().manual_seed(0)))
+    sol = solver.solve(robot, T, num_samples=5, k=2, refine=True)
+    assert sol.q.shape == (2, 2, robot.dof)
+    assert bool(torch.isfinite(sol.position_error).all())
+    assert bool(sol.within_limits.all())
+
+
+def _cli(*args, cwd):
+    env = dict(os.environ, HYDRA_FULL_ERROR="0", OMP_NUM_THREADS="1")
+    return subprocess.run(
+        [sys.executable, "-m", "ggik.solve", *args],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+
+
+def test_cli_solves_a_pose_and_writes_csv(tiny_ckpt, tmp_path):
+    out = tmp_path / "sol.csv"
+    res = _cli(
+        f"ckpt={tiny_ckpt}", "robot=panda", "pose=[0.4,0.1,0.5,0,1,0,0]", "num_samples=6", "k=4",
+        "refine=true", f"out={out}", cwd=tmp_path,
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    assert "goal 0" in res.stdout and "pos_mm" in res.stdout and "success:" in res.stdout
+    rows = out.read_text().strip().splitlines()
+    assert rows[0].startswith("goal,rank,success,position_error_mm")
+    assert len(rows) == 1 + 4
+    assert len(rows[1].split(",")) == 6 + 7
+
+
+def _compose(*overrides):
+    from hydra import compose, initialize_config_dir
+
+    from ggik.solve.cli import config_dir
+
+    with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
+        return compose(config_name="solve", overrides=list(overrides))
+
+
+def test_cli_config_pose_file_npz(tiny_ckpt, tmp_path, capsys):
+    from ggik.solve.cli import run_solve
+
+    robot = ggik.load_robot("ur10")
+    T = robot.fk(robot.sample(3, torch.Generator().manual_seed(0)).double())
+    np.save(tmp_path / "poses.npy", T.numpy())
+    cfg = _compose(
+        f"ckpt={tiny_ckpt}", "robot=ur10", f"pose_file={tmp_path / 'poses.npy'}", "num_samples=4",
+        "out=sol.npz", "device=cpu",
+    )  # fmt: skip
+    sol = run_solve(cfg, output_dir=tmp_path / "run")
+    assert sol.q.shape == (3, 4, 6)
+    data = np.load(tmp_path / "run" / "sol.npz")
+    assert data["q"].shape == (3, 4, 6) and data["T_goal"].shape == (3, 4, 4)
+    np.testing.assert_allclose(data["T_goal"], T.numpy())
+    np.testing.assert_allclose(data["q"], sol.q.numpy())
+    assert "goal 2" in capsys.readouterr().out
+
+
+def test_pose_file_csv_formats(tmp_path):
+    from ggik.solve.cli import load_poses
+
+    (tmp_path / "p.csv").write_text("x,y,z,qw,qx,qy,qz\n0.1,0.2,0.3,1,0,0,0\n0.4,0.5,0.6,0,0,0,2\n")
+    T = load_poses(tmp_path / "p.csv")
+    assert T.shape == (2, 4, 4)
+    torch.testing.assert_close(T[1, :3, :3], torch.diag(torch.tensor([-1.0, -1.0, 1.0])).double())
+    torch.testing.assert_close(T[0, :3, 3], torch.tensor([0.1, 0.2, 0.3]).double())
+    (tmp_path / "bad.csv").write_text("1,2,3\n")
+    with pytest.raises(GoalError, match="7 numbers"):
+        load_poses(tmp_path / "bad.csv")
+
+
+@pytest.mark.parametrize(
+    "args, error, message",
+    [
+        (["robot=panda", "pose=[0.4,0,0.5,0,0,0,0]"], GoalError, "zero length"),
+        (["robot=panda", "pose=[0.4,0,0.5]"], GoalError, "7 numbers"),
+        (["robot=panda"], GoalError, "exactly one of pose"),
+        (
+            ["robot=panda", "pose=[0.4,0,0.5,1,0,0,0]", "ckpt=/no/such.ckpt"],
+            CheckpointError,
+            "not found",
+        ),
+        (["robot=panda", "pose=[0.4,0,0.5,1,0,0,0]", "device=tpu"], ValueError, "device"),
+    ],
+)
+def test_cli_bad_input_errors(tiny_ckpt, tmp_path, args, error, message):
+    from ggik.solve.cli import run_solve
+
+    if not any(a.startswith("ckpt=") for a in args):
+        args = [f"ckpt={tiny_ckpt}", *args]
+    with pytest.raises(error, match=message):
+        run_solve(_compose(*args), output_dir=tmp_path)
+
+
+def test_cli_bad_input_is_one_clear_line(tmp_path):
+    res = _cli("robot=nosuchbot", "pose=[0.4,0,0.5,1,0,0,0]", cwd=tmp_path)
+    assert res.returncode != 0
+    assert "ggik.solve: error: unknown robot 'nosuchbot'" in res.stderr
+    assert "Traceback" not in res.stderr

@@ -11,6 +11,7 @@ import torch
 
 from ..metrics import pose_errors
 from ..robots import Robot, load_robot
+from ..training.checkpoint import CheckpointError
 from ._goals import check_goals
 from .refine import refine as _refine
 from .solution import RAW_TOL, REFINED_TOL, IKSolution, sort_solutions
@@ -20,44 +21,25 @@ __all__ = ["IKSolver", "CheckpointError", "PRETRAINED_NAME", "pretrained_path"]
 PRETRAINED_NAME = "ggik_five_robots.ckpt"
 
 
-class CheckpointError(ValueError):
-    """A checkpoint that is missing, unreadable, or not a ggik model (the message says why)."""
-
-
 def pretrained_path() -> Path:
     """Where the checkpoint shipped with the package lives (it may be absent)."""
     return Path(str(resources.files("ggik") / "pretrained" / PRETRAINED_NAME))
 
 
 def _load_checkpoint(path: str | Path, map_location):
-    """Load a GGIK Lightning checkpoint with one clear error per failure mode."""
-    path = Path(path).expanduser()
-    if not path.is_file():
-        raise CheckpointError(f"checkpoint {str(path)!r} does not exist (or is not a file)")
-    try:
-        raw = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as exc:  # truncated files, wrong formats: all unreadable to us
-        raise CheckpointError(
-            f"checkpoint {str(path)!r} is corrupt or not a PyTorch file ({type(exc).__name__}: "
-            f"{exc})"
-        ) from None
-    if not isinstance(raw, dict) or "state_dict" not in raw or "hyper_parameters" not in raw:
-        keys = sorted(raw)[:8] if isinstance(raw, dict) else type(raw).__name__
-        raise CheckpointError(
-            f"checkpoint {str(path)!r} is not a ggik Lightning checkpoint (it needs "
-            f"'state_dict' and 'hyper_parameters'; found {keys})"
-        )
-    del raw
+    """Load a GGIK Lightning checkpoint; every failure is one :class:`CheckpointError`."""
     from ..training import GGIK
 
     try:
-        return GGIK.load_from_checkpoint(path, map_location=map_location)
+        # validates first: missing, corrupt, not ggik, newer format -> CheckpointError
+        return GGIK.load_from_checkpoint(Path(path).expanduser(), map_location=map_location)
     except CheckpointError:
         raise
-    except Exception as exc:
+    except Exception as exc:  # e.g. weights that do not fit the model this ggik builds
+        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0][:300]
         raise CheckpointError(
             f"checkpoint {str(path)!r} does not fit this version of ggik "
-            f"({type(exc).__name__}: {exc})"
+            f"({type(exc).__name__}: {first})"
         ) from None
 
 
