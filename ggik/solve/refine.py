@@ -116,16 +116,17 @@ def _residual(R, t, R_goal, t_goal, rot_weight):
     return torch.cat([e_pos, rot_weight * e_rot], -1)
 
 
-def _pose(robot, q):
-    T = robot.fk_canonical(q)
-    return T[..., :3, :3], T[..., :3, 3]
+def _chain(robot, q):
+    # One pass along the chain: the pose for the residual and the frames for the Jacobian.
+    origins, zs, T = robot.frames_and_pose(q)
+    return T[..., :3, :3], T[..., :3, 3], origins, zs
 
 
 def _lm(robot, q, R_goal, t_goal, lower, upper, *, max_iters, pos_tol, rot_tol, damping,
         max_damping, rot_weight):  # fmt: skip
     """Core loop on flat float64 tensors: q (M, n), R_goal (M, 3, 3), t_goal (M, 3)."""
     M, n = q.shape
-    R, t = _pose(robot, q)
+    R, t, origins, zs = _chain(robot, q)
     e = _residual(R, t, R_goal, t_goal, rot_weight)
     cost = (e * e).sum(-1)
     lam = torch.full((M,), float(damping), dtype=q.dtype, device=q.device)
@@ -146,7 +147,7 @@ def _lm(robot, q, R_goal, t_goal, lower, upper, *, max_iters, pos_tol, rot_tol, 
         if idx.numel() == 0:
             break
         qa, ea, lama = q[idx], e[idx], lam[idx]
-        J = geometric_jacobian(*robot.frames(qa))
+        J = geometric_jacobian(origins[idx], zs[idx])
         J[:, 3:] *= rot_weight
         g = (J.transpose(-1, -2) @ ea.unsqueeze(-1)).squeeze(-1)  # descent direction in q
         blocked = ((qa <= lower + edge) & (g < 0)) | ((qa >= upper - edge) & (g > 0))
@@ -156,14 +157,16 @@ def _lm(robot, q, R_goal, t_goal, lower, upper, *, max_iters, pos_tol, rot_tol, 
         rhs = (Jf.transpose(-1, -2) @ ea.unsqueeze(-1)).squeeze(-1)
         dq = torch.linalg.solve(H, rhs)
         q_new = _project(qa + dq, lower, upper, period_ok)
-        R_n, t_n = _pose(robot, q_new)
+        R_n, t_n, o_n, z_n = _chain(robot, q_new)
         e_n = _residual(R_n, t_n, R_goal[idx], t_goal[idx], rot_weight)
         cost_n = (e_n * e_n).sum(-1)
         accept = cost_n < cost[idx]
-        keep = accept[:, None]
+        keep, keep3 = accept[:, None], accept[:, None, None]
         q[idx] = torch.where(keep, q_new, qa)
         e[idx] = torch.where(keep, e_n, ea)
         cost[idx] = torch.where(accept, cost_n, cost[idx])
+        origins[idx] = torch.where(keep3, o_n, origins[idx])
+        zs[idx] = torch.where(keep3, z_n, zs[idx])
         lam[idx] = torch.where(accept, (lama / 3).clamp_min(1e-12), lama * 4)
         iterations[idx] += 1
     return q, iterations
