@@ -164,7 +164,7 @@ def test_layout_and_anchors(robots64, name):
     # every ordered pair once, no self loops
     src, dst = s.edge_index
     assert s.edge_index.shape == (2, N * (N - 1)) and bool((src != dst).all())
-    assert len(set(zip(src.tolist(), dst.tolist()))) == N * (N - 1)
+    assert len(set(zip(src.tolist(), dst.tolist(), strict=True))) == N * (N - 1)
     # the base points
     q = robot.sample(3)
     P = points(robot, q)

@@ -236,35 +236,54 @@ def _set_bookkeeping(batch, num_graphs, slice_dict, inc_dict, num_nodes_list) ->
     batch._store._num_nodes = list(num_nodes_list)
 
 
+def _distances(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """(B, Na, 3) x (B, Nb, 3) -> (B, Na, Nb) Euclidean distances.
+
+    Coordinates first and one fused multiply-add per axis: a gather of point pairs or a
+    reduction over a trailing size-3 dimension is several times slower on CPU."""
+    at = a.permute(2, 0, 1).contiguous()  # (3, B, Na)
+    bt = at if b is a else b.permute(2, 0, 1).contiguous()
+    diff = at.unsqueeze(-1) - bt.unsqueeze(-2)  # (3, B, Na, Nb)
+    d2 = diff[0].square()
+    d2.addcmul_(diff[1], diff[1]).addcmul_(diff[2], diff[2])
+    return d2.sqrt_()
+
+
+def _off_diagonal(D: torch.Tensor) -> torch.Tensor:
+    """(B, N, N) -> (B, N(N-1)): entries [i, j], j != i, row-major: the edge order of
+    :class:`GraphStructure` (target i, then source j)."""
+    B, N = D.shape[0], D.shape[1]
+    return D.reshape(B, N * N)[:, 1:].reshape(B, N - 1, N + 1)[:, :, :N].reshape(B, N * (N - 1))
+
+
 def _full_from_chain(struct, T_F0_ee, origins, zs, T_base_ee, single, layout=None):
     pos = _assemble_points(struct, origins, zs, T_F0_ee[..., :3, 0])  # (B, N, 3)
     B, E = pos.shape[0], struct.num_edges
-    src = struct.cast("und_src", None, pos.device)
-    dst = struct.cast("und_dst", None, pos.device)
-    # Each undirected distance once, then spread to both directions.
-    diff = pos[:, src] - pos[:, dst]
-    d_und = diff.square().sum(-1).sqrt()
-    edge_attr = d_und[:, struct.cast("edge_to_und", None, pos.device)]
+    edge_attr = _off_diagonal(_distances(pos, pos))
     ones_n = torch.ones(B * struct.num_nodes, dtype=torch.bool, device=pos.device)
     ones_e = torch.ones(B * E, dtype=torch.bool, device=pos.device)
     return _graphs(struct, pos, edge_attr, ones_n, ones_e, T_base_ee, single, layout)
 
 
 def _partial_from_canonical(struct, T_F0_ee, T_base_ee, single, layout=None):
-    B, N, E = T_F0_ee.shape[0], struct.num_nodes, struct.num_edges
+    B, N = T_F0_ee.shape[0], struct.num_nodes
     device, dtype = T_F0_ee.device, T_F0_ee.dtype
-    pos = torch.zeros(B, N, 3, dtype=dtype, device=device)
-    pos[:, :4] = struct.cast("base_points", dtype, device)
     t, R = T_F0_ee[:, :3, 3], T_F0_ee[:, :3, :3]
-    ee = [t, t + R[:, :, 2]]
-    if struct.has_rn:
-        ee.append(t + R[:, :, 0])
-    pos[:, struct.cast("ee_nodes", None, device)] = torch.stack(ee, 1)
+    ee = [t, t + R[:, :, 2]] + ([t + R[:, :, 0]] if struct.has_rn else [])
+    goal = torch.stack(ee, 1)  # (B, k, 3): the last k nodes
+    k = goal.shape[1]
+    base = struct.cast("base_points", dtype, device)
+    pos = torch.zeros(B, N, 3, dtype=dtype, device=device)
+    pos[:, :4] = base
+    pos[:, N - k :] = goal
+    # Constant distances from the structure; goal-base anchor pairs from the goal. In the
+    # (target, source slot) view, goal targets are the last k rows (base sources: slots 0..3),
+    # base targets the first 4 rows (goal sources: slots N-k-1..N-2).
     edge_attr = struct.cast("edge_length", dtype, device).repeat(B, 1)
-    goal_edges = struct.cast("goal_edges", None, device)
-    edge_index = struct.cast("edge_index", None, device)
-    diff = pos[:, edge_index[0, goal_edges]] - pos[:, edge_index[1, goal_edges]]
-    edge_attr[:, goal_edges] = diff.square().sum(-1).sqrt()
+    grid = edge_attr.view(B, N, N - 1)
+    d = _distances(goal, base.expand(B, 4, 3))  # (B, k, 4)
+    grid[:, N - k :, :4] = d
+    grid[:, :4, N - k - 1 :] = d.transpose(1, 2)
     known_node = struct.cast("known_node", None, device).repeat(B)
     known_edge = struct.cast("known_edge", None, device).repeat(B)
     return _graphs(struct, pos, edge_attr, known_node, known_edge, T_base_ee, single, layout)
@@ -399,7 +418,7 @@ def concat_batches(batches: list[Batch | Data]) -> Batch:
     for key in parts[0]._slice_dict:
         values = [b[key] for b in parts]
         if key == "edge_index":
-            values = [v + off if off else v for v, off in zip(values, node_offsets)]
+            values = [v + off if off else v for v, off in zip(values, node_offsets, strict=True)]
         if isinstance(values[0], torch.Tensor):
             cat_dim = parts[0].__cat_dim__(key, values[0])
             out[key] = torch.cat(values, dim=cat_dim or 0)
@@ -417,11 +436,13 @@ def concat_batches(batches: list[Batch | Data]) -> Batch:
             inc_dict[key] = None
         else:
             if key == "edge_index":
-                incs = [x + off for x, off in zip(incs, node_offsets)]
+                incs = [x + off for x, off in zip(incs, node_offsets, strict=True)]
             inc_dict[key] = torch.cat(incs)
     out.num_nodes = sum(node_counts)
-    out.batch = torch.cat([b.batch + off for b, off in zip(parts, graph_offsets)])
-    ptrs = [parts[0].ptr] + [b.ptr[1:] + off for b, off in zip(parts[1:], node_offsets[1:])]
+    out.batch = torch.cat([b.batch + off for b, off in zip(parts, graph_offsets, strict=True)])
+    ptrs = [parts[0].ptr] + [
+        b.ptr[1:] + off for b, off in zip(parts[1:], node_offsets[1:], strict=True)
+    ]
     out.ptr = torch.cat(ptrs)
     num_nodes_list = [n for b in parts for n in b._store._num_nodes]
     _set_bookkeeping(out, sum(graph_counts), slice_dict, inc_dict, num_nodes_list)

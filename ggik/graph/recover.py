@@ -63,40 +63,64 @@ def joints_from_points(
     T_goal = T_goal.to(device=device, dtype=dtype)
     lead = torch.broadcast_shapes(pos.shape[:-2], T_goal.shape[:-2])
     R_goal = robot.canonical_from_base(T_goal)[..., :3, :3]
+    M = math.prod(lead)
+    N, n = struct.num_nodes, struct.dof
+    # Coordinates first, (N, 3, M) and (3, 3, M): every step below is a handful of
+    # elementwise ops over M-long rows instead of tiny matrix products per configuration.
+    P = pos.expand(lead + (N, 3)).reshape(M, N, 3).permute(1, 2, 0).contiguous()
+    goal_axes = R_goal.expand(lead + (3, 3)).reshape(M, 3, 3).permute(2, 1, 0).contiguous()
 
-    n = struct.dof
-    A_R = struct.cast("A_R", dtype, device)
-    A_t = struct.cast("A_t", dtype, device)
-    w_dot = struct.cast("procrustes_dot", dtype, device)
-    w_cross = struct.cast("procrustes_cross", dtype, device)
-    nodes = struct.cast("link_nodes", None, device)
-
-    R = torch.eye(3, dtype=dtype, device=device).expand(pos.shape[:-2] + (3, 3))
-    o = torch.zeros(pos.shape[:-2] + (3,), dtype=dtype, device=device)
+    # frame F(i-1): axes x, y, z (3, M) each and origin o (3, M); F0 is the identity
+    zeros = torch.zeros(3, M, dtype=dtype, device=device)
+    x, y, z = zeros.clone(), zeros.clone(), zeros.clone()
+    x[0], y[1], z[2] = 1, 1, 1
+    o = zeros
     thetas = []
     for i in range(n):
         if struct.degenerate[i]:
             # measured as part of the next joint's angle; split after the sweep
-            theta = torch.zeros(o.shape[:-1], dtype=dtype, device=device)
+            theta = torch.zeros(M, dtype=dtype, device=device)
         else:
-            P = pos[..., nodes[i], :]  # (..., 3, 3)
-            U = (P - o.unsqueeze(-2)) @ R[..., :, :2]  # (..., 3, 2): x, y in F(i-1)
-            dot = (U * w_dot[i]).sum((-1, -2))
-            cross = (U * w_cross[i]).sum((-1, -2))
+            # dot = sum_k a_kx u_kx + a_ky u_ky, cross = sum_k a_kx u_ky - a_ky u_kx with
+            # u_k = (P_k - o) in F(i-1): with D = sum a_kx (P_k - o), E = sum a_ky (P_k - o),
+            # dot = D.x + E.y and cross = D.y - E.x.
+            terms = [(P[k] - o, ax, ay) for k, ax, ay in struct.link_points[i]]
             if i == n - 1:
-                G = R[..., :, :2].transpose(-1, -2) @ R_goal  # (..., 2, 3)
-                dot = dot + (G * struct.cast("goal_dot", dtype, device)).sum((-1, -2))
-                cross = cross + (G * struct.cast("goal_cross", dtype, device)).sum((-1, -2))
+                terms += [(goal_axes[k], ax, ay) for k, ax, ay in struct.goal_axes]
+            D = _combine([(v, ax) for v, ax, _ in terms], zeros)
+            E = _combine([(v, ay) for v, _, ay in terms], zeros)
+            dot = (D * x).sum(0) + (E * y).sum(0)
+            cross = (D * y).sum(0) - (E * x).sum(0)
             theta = torch.atan2(cross, dot)
         thetas.append(theta)
         if i < n - 1:
-            c, s = torch.cos(theta).unsqueeze(-1), torch.sin(theta).unsqueeze(-1)
-            x, y = R[..., :, 0], R[..., :, 1]
-            M = torch.stack([c * x + s * y, c * y - s * x, R[..., :, 2]], -1)  # R Rz(theta)
-            o = o + M @ A_t[i]
-            R = M @ A_R[i]
-    q = torch.stack([t.expand(lead) for t in thetas], -1)
+            c, s = torch.cos(theta), torch.sin(theta)
+            x, y = c * x + s * y, c * y - s * x  # R Rz(theta)
+            R, t = struct.A_R_list[i], struct.A_t_list[i]
+            o = o + _combine([(x, t[0]), (y, t[1]), (z, t[2])], zeros)
+            x, y, z = (
+                _combine([(x, R[0][j]), (y, R[1][j]), (z, R[2][j])], zeros) for j in range(3)
+            )
+    q = torch.stack(thetas, -1).reshape(lead + (n,))
     return _wrap(struct, q)
+
+
+def _combine(terms, zeros):
+    """sum_k c_k v_k over (v, c) pairs, skipping (near-)zero coefficients: the constant
+    transforms of most arms are axis-aligned, so most coefficients are 0 or +-1."""
+    out = None
+    for v, c in terms:
+        if abs(c) < 1e-15:
+            continue
+        if out is None:
+            out = v if c == 1 else (-v if c == -1 else v * c)
+        elif c == 1:
+            out = out + v
+        elif c == -1:
+            out = out - v
+        else:
+            out = out + v * c
+    return zeros if out is None else out
 
 
 def _validate(robot: Robot, struct: GraphStructure, pos, T_goal) -> None:
@@ -124,20 +148,18 @@ def _wrap(struct: GraphStructure, q: torch.Tensor) -> torch.Tensor:
     dtype, device = q.dtype, q.device
     lower = struct.cast("lower", dtype, device)
     upper = struct.cast("upper", dtype, device)
-    K = struct.wrap_turns
-    turns = torch.arange(-K, K + 1, dtype=dtype, device=device) * _TWO_PI
-    cand = q.unsqueeze(-1) + turns  # (..., n, 2K+1)
-    lo, hi = lower.unsqueeze(-1), upper.unsqueeze(-1)
-    violation = (lo - cand).clamp(min=0) + (cand - hi).clamp(min=0)
-    inside = violation == 0
-    # inside: prefer small |angle|; none inside: the least violation
-    score = torch.where(inside, cand.abs(), 1e6 + violation)
-    best = score.argmin(-1, keepdim=True)
-    out = cand.gather(-1, best).squeeze(-1)
+    # theta is the candidate nearest 0 (atan2: |theta| <= π). Otherwise the inside candidates
+    # all lie on one side of 0, so the nearest is the smallest one >= lower (theta < lower) or
+    # the largest one <= upper (theta > upper).
+    c_low = q + _TWO_PI * torch.ceil((lower - q) / _TWO_PI)  # smallest candidate >= lower
+    c_high = q + _TWO_PI * torch.floor((upper - q) / _TWO_PI)  # largest candidate <= upper
+    out = torch.where(q < lower, c_low, torch.where(q > upper, c_high, q))
+    # no candidate inside (c_high < lower <= upper < c_low): the one nearer the interval
+    nearest = torch.where(lower - c_high <= c_low - upper, c_high, c_low)
+    out = torch.where(c_low <= c_high, out, nearest)
     for members, signs in struct.collinear_groups:
         psi = q[..., members[-1]]  # the others were held at 0 during the sweep
         split = _split(psi, lower[members], upper[members], signs)
-        out = out.clone() if out is q else out
         out[..., members] = split
     return out
 

@@ -6,7 +6,6 @@ joint recovery only index into it.
 
 from __future__ import annotations
 
-import math
 import weakref
 
 import torch
@@ -108,8 +107,10 @@ class GraphStructure:
         self.edge_length = torch.where(const_und, d.mean(0), 0.0)[self.edge_to_und]
         anchor_pair = known_node[src] & known_node[tgt]
         self.known_edge = self.constant_edge | anchor_pair
-        # Anchor pairs whose length depends on the goal: computed per partial graph.
-        self.goal_edges = torch.nonzero(anchor_pair & ~self.constant_edge).flatten()
+        # Partial graphs rely on this layout: base anchors first, goal anchors last.
+        assert known_node.tolist() == [True] * 4 + [False] * (N - 4 - len(ee_nodes)) + [True] * len(
+            ee_nodes
+        )
         spread = (P.amax(0) - P.amin(0)).norm(dim=-1)
         self.constant_node = spread <= _CONST_TOL
 
@@ -140,16 +141,22 @@ class GraphStructure:
             k = 3 if (i == n - 1 and self.has_rn) else 2
             off_axis = local[i, :k, :2].norm(dim=-1) > _AXIS_TOL
             weight[i, :k] = off_axis.to(torch.float64)
-        self.link_nodes = idx
-        # Only the perpendicular (x, y) components enter the 1-D Procrustes:
-        # cross = sum w (a_x u_y - a_y u_x), dot = sum w (a_x u_x + a_y u_y).
-        ax, ay = local[..., 0] * weight, local[..., 1] * weight
-        self.procrustes_dot = torch.stack([ax, ay], -1)  # (n, 3, 2) pairs with (u_x, u_y)
-        self.procrustes_cross = torch.stack([-ay, ax], -1)
-        # The last joint also matches the EE frame axes (columns of A_n) to the goal's.
-        ee_axes = A_R[n - 1]  # columns: zero-angle EE axes in F(n-1)
-        self.goal_dot = ee_axes[:2]  # (2, 3): [r, k] pairs with U[r, k] = x_r . goal axis k
-        self.goal_cross = torch.stack([-ee_axes[1], ee_axes[0]])
+        # Python-float tables for the coordinates-first sweep in recover.py. Only the
+        # components perpendicular to the axis enter the 1-D Procrustes; points on the axis
+        # (weight 0) are left out.
+        self.link_points = [
+            [
+                (int(idx[i, k]), float(local[i, k, 0]), float(local[i, k, 1]))
+                for k in range(3)
+                if weight[i, k] > 0
+            ]
+            for i in range(n)
+        ]
+        # The last joint also maps the zero-angle EE frame axes (columns of A_n in F(n-1))
+        # onto the goal's: direction vectors with the same perpendicular components.
+        self.goal_axes = [(k, float(A_R[n - 1, 0, k]), float(A_R[n - 1, 1, k])) for k in range(3)]
+        self.A_R_list = A_R.tolist()
+        self.A_t_list = A_t.tolist()
 
         # Joints all of whose points lie on their axis (i < n) are collinear with the next
         # joint: their angles only matter as a sum, split after the sweep (see recover.py).
@@ -172,8 +179,6 @@ class GraphStructure:
                 groups.append((list(range(i, j + 1)), signs))
             i = j + 1
         self.collinear_groups = groups
-        span = float(torch.maximum(self.lower.abs(), self.upper.abs()).max())
-        self.wrap_turns = int(math.ceil((span + math.pi) / (2 * math.pi)))
 
     # -- per dtype/device copies ----------------------------------------------------------
 
