@@ -5,6 +5,7 @@ accelerator: cpu
 devices: 1
 max_epochs: 16
 max_steps: -1
+max_time: null               # e.g. 00:00:20:00 (DD:HH:MM:SS): stop after that wall time
 precision: 32-true            # on GPU also 16-mixed or bf16-mixed
 gradient_clip_val: 1.0
 gradient_clip_algorithm: norm

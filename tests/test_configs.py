@@ -1,0 +1,127 @@
+"""The Hydra configs: every option of every group composes and instantiates."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+from hydra.errors import MissingConfigException
+from hydra.utils import instantiate
+from omegaconf import OmegaConf
+
+from ggik.train import config_dir
+
+CONF = config_dir()
+# groups of the primary config; hydra/launcher is tested on its own below
+GROUPS = ["arch", "model", "data", "optim", "trainer", "logger", "callbacks", "experiment"]
+
+
+def _options(group: str) -> list[str]:
+    return sorted(p.stem for p in (CONF / group).glob("*.yaml"))
+
+
+def _compose(*overrides, hydra_cfg: bool = False, tmp: Path | None = None):
+    base = [f"paths.output_dir={tmp or '/tmp/ggik-unused'}"] if not hydra_cfg else []
+    with initialize_config_dir(str(CONF), version_base="1.3"):
+        return compose("train", overrides=base + list(overrides), return_hydra_config=hydra_cfg)
+
+
+def test_config_dir_is_the_top_level_conf():
+    assert CONF == Path(__file__).resolve().parents[1] / "conf"
+    assert {"egnn", "sage", "gat", "gcn", "mpnn"} == set(_options("arch"))
+    for group, expected in {
+        "trainer": {"default", "gpu", "ddp"},
+        "logger": {"csv", "tensorboard", "wandb", "none"},
+        "experiment": {"default", "paper", "smoke"},
+    }.items():
+        assert expected <= set(_options(group)), group
+
+
+@pytest.mark.parametrize(
+    "group,option", [(g, o) for g in GROUPS for o in _options(g)], ids=lambda x: str(x)
+)
+def test_every_option_composes_and_instantiates(group, option, tmp_path):
+    from ggik.data import GGIKDataModule
+    from ggik.training import GGIK
+
+    overrides = [f"{group}={option}"]
+    if group in ("trainer", "experiment"):
+        overrides += ["trainer.accelerator=cpu", "trainer.devices=1"]  # no GPU in CI
+    cfg = _compose(*overrides, tmp=tmp_path)
+    plain = OmegaConf.to_container(cfg, resolve=True)
+    assert plain["model"]["arch"] in _options("arch")
+    # the model and data parts are plain dicts that build without Hydra
+    module = GGIK(model=plain["model"], optim=plain["optim"], val=plain["val"])
+    assert module.hparams.model["arch"] == plain["model"]["arch"]
+    opt = module.configure_optimizers()
+    assert opt is not None
+    data = dict(plain["data"], cache_dir=str(tmp_path / "cache"))
+    dm = GGIKDataModule.from_config(data)
+    assert len(dm.robots) >= 1
+    # Hydra-side objects instantiate
+    for spec in (cfg.get("logger") or {}).values():
+        logger = instantiate(spec)
+        assert hasattr(logger, "log_metrics")
+    for spec in (cfg.get("callbacks") or {}).values():
+        assert instantiate(spec) is not None
+    trainer = instantiate(cfg.trainer, logger=False, enable_checkpointing=False)
+    assert trainer.max_epochs == cfg.trainer.max_epochs
+
+
+def test_group_options_set_what_they_say(tmp_path):
+    cfg = _compose("arch=gat", tmp=tmp_path)
+    assert cfg.model.arch == "gat" and cfg.model.hidden_channels == 64
+    cfg = _compose("arch=sage", "model=paper", tmp=tmp_path)
+    assert cfg.model.arch == "sage" and cfg.model.hidden_channels == 128
+    assert set(_compose("logger=default", tmp=tmp_path).logger) == {"csv", "tensorboard"}
+    assert not _compose("logger=none", tmp=tmp_path).get("logger")
+    assert _compose("trainer=ddp", tmp=tmp_path).trainer.strategy == "ddp"
+    assert _compose("trainer=gpu", tmp=tmp_path).trainer.accelerator == "gpu"
+
+
+def test_paper_experiment_matches_the_paper(tmp_path):
+    cfg = _compose("experiment=paper", tmp=tmp_path)
+    assert cfg.model.arch == "egnn"
+    assert (cfg.model.num_layers, cfg.model.hidden_channels) == (5, 128)
+    assert (cfg.model.latent_channels, cfg.model.num_components) == (16, 16)
+    assert cfg.optim.optimizer.name == "adamw" and cfg.optim.optimizer.lr == pytest.approx(3e-4)
+    assert cfg.optim.scheduler.name == "step"
+    assert (cfg.optim.scheduler.step_size, cfg.optim.scheduler.gamma) == (60, 0.5)
+    assert cfg.data.batch_size == 128 and cfg.trainer.max_epochs == 360
+    # 2.56M problems per epoch over the five robots
+    assert cfg.data.batch_size * cfg.data.steps_per_epoch == 2_560_000
+    assert len(cfg.data.robots) == 5
+    assert cfg.trainer.accelerator == "gpu"
+    # the command line still wins over the experiment
+    cfg = _compose("experiment=paper", "trainer=default", "arch=mpnn", tmp=tmp_path)
+    assert cfg.trainer.accelerator == "cpu" and cfg.model.arch == "mpnn"
+
+
+def test_unknown_arch_lists_the_options():
+    with pytest.raises(MissingConfigException) as err:
+        _compose("arch=transformer")
+    message = str(err.value)
+    assert "arch/transformer" in message
+    for name in ("egnn", "sage", "gat", "gcn", "mpnn"):
+        assert name in message
+
+
+@pytest.mark.parametrize(
+    "launcher,target",
+    [
+        ("local", "hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher"),
+        ("slurm", "hydra_plugins.hydra_submitit_launcher.submitit_launcher.SlurmLauncher"),
+    ],
+)
+def test_launchers_compose(launcher, target):
+    cfg = _compose(f"hydra/launcher={launcher}", "experiment=paper", hydra_cfg=True)
+    assert cfg.hydra.launcher._target_ == target
+    if launcher == "slurm":
+        assert cfg.hydra.launcher.gpus_per_node == 1 and cfg.hydra.launcher.timeout_min > 0
+    else:
+        assert cfg.hydra.launcher.n_jobs == 2
+    # multirun jobs are named by number and architecture
+    subdir = OmegaConf.to_container(cfg.hydra.sweep, resolve=False)["subdir"]
+    assert subdir == "${hydra.job.num}-${model.arch}"
+    assert cfg.hydra.job.chdir is False
