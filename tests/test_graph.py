@@ -247,13 +247,15 @@ def test_round_trip_builtin(robots64, name):
     assert_close(robot.fk(q_rec), T, atol=1e-9, rtol=0)
 
 
-def test_round_trip_float32():
-    robot = ggik.load_robot("kuka")
-    q = robot.sample(500)
+@pytest.mark.parametrize("name", ["kuka", "ur10"])
+def test_round_trip_float32(name):
+    robot = ggik.load_robot(name)  # float32 buffers
+    q = robot.sample(1000)
     T = robot.fk(q)
     q_rec = joints_from_points(robot, points(robot, q), T)
     assert q_rec.dtype == torch.float32
-    _angle_close(robot.double(), q_rec.double(), q.double(), atol=2e-3)
+    assert float(_wrap_diff(q_rec, q).abs().max()) < 1e-5
+    assert_close(robot.fk(q_rec), T, atol=1e-5, rtol=0)
 
 
 def test_round_trip_urdf_chains(tmp_path):
@@ -355,8 +357,7 @@ def test_broadcast_leading_dims(robots64):
         for s in range(S):
             single = joints_from_points(robot, P[b, s], T[b, 0])
             assert_close(q_rec[b, s], single, atol=1e-12, rtol=0)
-    # samples of the first problem reach its goal only through the first 6 joints' points;
-    # sample 0 is the goal's own configuration
+    # sample 0 of each problem is the configuration of its goal
     _angle_close(robot, q_rec[:, 0], q[:, 0])
 
 

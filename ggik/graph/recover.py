@@ -157,40 +157,29 @@ def _wrap(struct: GraphStructure, q: torch.Tensor) -> torch.Tensor:
     # no candidate inside (c_high < lower <= upper < c_low): the one nearer the interval
     nearest = torch.where(lower - c_high <= c_low - upper, c_high, c_low)
     out = torch.where(c_low <= c_high, out, nearest)
-    for members, signs in struct.collinear_groups:
+    for group, (members, _) in enumerate(struct.collinear_groups):
         psi = q[..., members[-1]]  # the others were held at 0 during the sweep
-        split = _split(psi, lower[members], upper[members], signs)
-        out[..., members] = split
+        out[..., members] = _split(psi, struct.split_table(group, dtype, device))
     return out
 
 
-def _split(psi, lower, upper, signs) -> torch.Tensor:
+def _split(psi: torch.Tensor, table: dict) -> torch.Tensor:
     """Angles theta (..., m) with sum_k s_k theta_k = psi (mod 2π), inside the limits, of
-    minimum sum of squares; the sum is clamped to what the limits allow and the excess put
-    on the last member when no 2π shift fits."""
-    s = torch.tensor(signs, dtype=psi.dtype, device=psi.device)
-    # in phi_k = s_k theta_k the constraint is a plain sum
-    lo = torch.where(s > 0, lower, -upper)
-    hi = torch.where(s > 0, upper, -lower)
-    # phi_k = clamp(lam, lo_k, hi_k) minimises sum phi^2 for sum phi = Psi; g(lam) = sum phi
-    # is piecewise linear with breakpoints at the limits.
-    breaks = torch.cat([lo, hi]).sort().values
-    g = torch.clamp(breaks.unsqueeze(-1), lo, hi).sum(-1)
-    span = float(torch.maximum(lo.abs(), hi.abs()).sum())
-    C = int(math.ceil((span + math.pi) / _TWO_PI))
-    turns = torch.arange(-C, C + 1, dtype=psi.dtype, device=psi.device) * _TWO_PI
-    Psi = psi.unsqueeze(-1) + turns  # (..., C')
-    Psi_in = Psi.clamp(g[0], g[-1])
+    minimum sum of squares; where no 2π shift fits, the sum is clamped to what the limits
+    allow and the excess put on the last member (so FK still matches)."""
+    lo, hi, breaks, g = table["lo"], table["hi"], table["breaks"], table["g"]
+    Psi = psi.unsqueeze(-1) + table["shifts"]  # (..., C) candidate sums
+    Psi_in = torch.minimum(torch.maximum(Psi, g[0]), g[-1])
     idx = torch.searchsorted(g, Psi_in.contiguous()).clamp(1, len(g) - 1)
     b_lo, b_hi, g_lo, g_hi = breaks[idx - 1], breaks[idx], g[idx - 1], g[idx]
     rise = g_hi - g_lo
-    lam = torch.where(
-        rise > 0, b_lo + (Psi_in - g_lo) * (b_hi - b_lo) / rise.clamp(min=1e-300), b_lo
-    )
-    phi = torch.clamp(lam.unsqueeze(-1), lo, hi)  # (..., C', m)
+    step = (Psi_in - g_lo) * (b_hi - b_lo) / rise.clamp(min=torch.finfo(psi.dtype).tiny)
+    lam = torch.where(rise > 0, b_lo + step, b_lo)
+    phi = torch.clamp(lam.unsqueeze(-1), lo, hi)  # (..., C, m)
     excess = Psi - Psi_in
     cost = torch.where(excess == 0, phi.square().sum(-1), 1e6 + excess.abs())
-    best = cost.argmin(-1)
-    phi = phi.gather(-2, best[..., None, None].expand(best.shape + (1, len(signs)))).squeeze(-2)
-    phi[..., -1] = phi[..., -1] + excess.gather(-1, best.unsqueeze(-1)).squeeze(-1)
-    return phi * s
+    best = cost.argmin(-1, keepdim=True)  # (..., 1)
+    m = lo.shape[0]
+    phi = phi.gather(-2, best.unsqueeze(-1).expand(best.shape + (m,))).squeeze(-2)
+    phi[..., -1] = phi[..., -1] + excess.gather(-1, best).squeeze(-1)
+    return phi * table["signs"]

@@ -6,6 +6,7 @@ joint recovery only index into it.
 
 from __future__ import annotations
 
+import math
 import weakref
 
 import torch
@@ -179,6 +180,7 @@ class GraphStructure:
                 groups.append((list(range(i, j + 1)), signs))
             i = j + 1
         self.collinear_groups = groups
+        self._split_tables = [_split_table(m, sg, self.lower, self.upper) for m, sg in groups]
 
     # -- per dtype/device copies ----------------------------------------------------------
 
@@ -188,6 +190,16 @@ class GraphStructure:
         out = self._casts.get(key)
         if out is None:
             out = getattr(self, name).to(device=device, dtype=dtype)
+            self._casts[key] = out
+        return out
+
+    def split_table(self, group: int, dtype: torch.dtype, device: torch.device) -> dict:
+        """The split constants of collinear group ``group`` in ``dtype`` on ``device``."""
+        key = ("split", group, dtype, device)
+        out = self._casts.get(key)
+        if out is None:
+            table = self._split_tables[group]
+            out = {k: v.to(device=device, dtype=dtype) for k, v in table.items()}
             self._casts[key] = out
         return out
 
@@ -203,6 +215,22 @@ class GraphStructure:
         state = self.__dict__.copy()
         state["_casts"], state["_layouts"] = {}, {}
         return state
+
+
+def _split_table(members, signs, lower, upper) -> dict:
+    """Constants of the minimum-norm split of one collinear group (see recover._split): with
+    phi_k = s_k theta_k the constraint is sum phi = Psi and the optimum is
+    phi_k = clamp(lam, lo_k, hi_k), where g(lam) = sum_k phi_k is piecewise linear with
+    breakpoints at the limits."""
+    s = torch.tensor(signs, dtype=torch.float64)
+    lo = torch.where(s > 0, lower[members], -upper[members])
+    hi = torch.where(s > 0, upper[members], -lower[members])
+    breaks = torch.cat([lo, hi]).sort().values
+    g = torch.clamp(breaks.unsqueeze(-1), lo, hi).sum(-1)
+    span = float(torch.maximum(lo.abs(), hi.abs()).sum())
+    turns = int(math.ceil((span + math.pi) / (2 * math.pi)))
+    shifts = torch.arange(-turns, turns + 1, dtype=torch.float64) * (2 * math.pi)
+    return {"signs": s, "lo": lo, "hi": hi, "breaks": breaks, "g": g, "shifts": shifts}
 
 
 def _needs_rn(robot: Robot) -> bool:
