@@ -1,0 +1,170 @@
+"""``python -m ggik.evaluate``: Table I for a checkpoint, Table II for several."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+from .protocol import evaluate, summarize, test_elbo
+from .report import table_i_markdown, table_i_rows, table_ii_markdown, table_ii_rows, write_csv
+
+__all__ = ["run_evaluate", "write_pictures", "SUMMARY_NAME"]
+
+SUMMARY_NAME = "summary.json"
+
+
+def _as_list(ckpt) -> list:
+    if ckpt is None or isinstance(ckpt, str | Path):
+        return [ckpt]
+    items = list(ckpt)
+    if not items:
+        raise ValueError("ckpt=[] names no checkpoint")
+    return items
+
+
+def _label(solver, ckpt, taken: set) -> tuple[str, str | None]:
+    config = getattr(solver.cvae, "config", None)
+    arch = config.get("arch") if isinstance(config, dict) else None
+    label = arch or (Path(ckpt).stem if ckpt else "pretrained")
+    if label in taken:
+        label = f"{label}:{Path(ckpt).stem if ckpt else 'pretrained'}"
+    base, i = label, 2
+    while label in taken:
+        label, i = f"{base}#{i}", i + 1
+    taken.add(label)
+    return label, arch
+
+
+def _json_safe(obj):
+    if isinstance(obj, float) and (math.isnan(obj) or math.isinf(obj)):
+        return None
+    if isinstance(obj, dict):
+        return {k: _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_json_safe(v) for v in obj]
+    return obj
+
+
+def write_pictures(results, problems, out_dir: Path, label: str) -> list[Path]:
+    """Solution sets of the first problem of every robot (raw and refined) and error
+    histograms, as PNG files in ``out_dir``."""
+    from ..solve.solution import RAW_TOL, REFINED_TOL
+    from ..viz import error_histograms_figure, save_figure, solution_sets_figure
+
+    by_name = {p.robot.name: p for p in problems}
+    entries = []
+    for r in results:
+        robot = by_name[r.robot].robot
+        T_goal = by_name[r.robot].T_goal[0]
+        pos, rot = r.errors["pos_mm"][0], r.errors["rot_deg"][0]
+        ok = (pos <= RAW_TOL[0]) & (rot <= RAW_TOL[1])
+        entries.append(
+            {"robot": robot, "q": r.errors["q"][0], "T_goal": T_goal, "success": ok,
+             "title": f"{r.robot}: {r.num_samples} raw samples ({int(ok.sum())} within 1 cm/1°)"}
+        )  # fmt: skip
+    if all("refined_q" in r.errors for r in results):
+        for r in results:
+            robot = by_name[r.robot].robot
+            pos, rot = r.errors["refined_pos_mm"][0], r.errors["refined_rot_deg"][0]
+            ok = (pos <= REFINED_TOL[0]) & (rot <= REFINED_TOL[1])
+            entries.append(
+                {"robot": robot, "q": r.errors["refined_q"][0],
+                 "T_goal": by_name[r.robot].T_goal[0], "success": ok,
+                 "title": f"{r.robot}: refined ({int(ok.sum())} within 1 mm/0.1°)"}
+            )  # fmt: skip
+    suffix = "" if label is None else f"_{label}"
+    paths = []
+    fig = solution_sets_figure(entries, columns=len(results))
+    paths.append(save_figure(fig, out_dir / f"solutions{suffix}.png"))
+    errors = {r.robot: {"pos_mm": r.errors["pos_mm"], "rot_deg": r.errors["rot_deg"]}
+              for r in results}  # fmt: skip
+    fig = error_histograms_figure(errors, title=f"{label or 'ggik'}: raw sample errors")
+    paths.append(save_figure(fig, out_dir / f"errors{suffix}.png"))
+    if all("refined_pos_mm" in r.errors for r in results):
+        errors = {r.robot: {"pos_mm": r.errors["refined_pos_mm"],
+                            "rot_deg": r.errors["refined_rot_deg"]} for r in results}  # fmt: skip
+        fig = error_histograms_figure(errors, title=f"{label or 'ggik'}: refined errors")
+        paths.append(save_figure(fig, out_dir / f"errors_refined{suffix}.png"))
+    return paths
+
+
+def run_evaluate(cfg, output_dir: Path) -> list[dict]:
+    """The body of ``python -m ggik.evaluate`` (a plain function, testable without Hydra).
+
+    Returns:
+        one entry per checkpoint: ``label``, ``arch``, ``ckpt``, ``summary`` (all robots),
+        ``elbo`` (test-set loss terms or None), ``robots`` (Table I rows).
+    """
+    from ..data import ProblemSet, load_robots
+    from ..solve.cli import load_solver, pick_device
+
+    output_dir = Path(output_dir)
+    output_dir.mkdir(parents=True, exist_ok=True)
+    device = pick_device(cfg.get("device", "auto"))
+    ckpts = _as_list(cfg.get("ckpt"))
+    robots = load_robots(list(cfg.robots))
+    num_problems = int(cfg.num_problems)
+    if num_problems < len(robots):
+        raise ValueError(f"num_problems={num_problems} is fewer than the {len(robots)} robots")
+    per_robot = num_problems // len(robots)
+    if per_robot * len(robots) != num_problems:
+        print(f"ggik.evaluate: {num_problems} problems do not split evenly over {len(robots)} "
+              f"robots; using {per_robot} per robot")  # fmt: skip
+    cache_dir = cfg.get("cache_dir")
+    problems = ProblemSet(
+        robots,
+        per_robot,
+        seed=int(cfg.seed),
+        split=str(cfg.split),
+        cache_dir=False if cache_dir is False else cache_dir,
+    )
+    many = len(ckpts) > 1
+    taken: set = set()
+    entries = []
+    for ckpt in ckpts:
+        solver, source = load_solver(ckpt, device)
+        label, arch = _label(solver, ckpt, taken)
+        print(f"ggik.evaluate: {label} ({source}) on {solver.device}: {problems}")
+        results = evaluate(
+            solver,
+            problems,
+            num_samples=int(cfg.num_samples),
+            refine=bool(cfg.refine),
+            seed=int(cfg.sample_seed),
+            distinct_threshold_rad=float(cfg.distinct_threshold_rad),
+            goals_per_pass=int(cfg.goals_per_pass),
+            progress=bool(cfg.get("progress", True)),
+        )
+        elbo = None
+        if cfg.elbo:
+            elbo = test_elbo(solver.cvae, problems, int(cfg.elbo_batch_size), int(cfg.sample_seed))
+        suffix = f"_{label}" if many else ""
+        md = table_i_markdown(results)
+        if elbo is not None:
+            md += f"\n\nTest ELBO (mean of the model's `elbo` over {len(problems)} problems): "
+            md += f"{elbo.get('elbo', float('nan')):.4f}"
+        (output_dir / f"table_i{suffix}.md").write_text(md + "\n")
+        write_csv(table_i_rows(results), output_dir / f"table_i{suffix}.csv")
+        print(md)
+        if cfg.plot:
+            for path in write_pictures(results, problems, output_dir, label if many else None):
+                print(f"wrote {path}")
+        entries.append(
+            {
+                "label": label,
+                "arch": arch,
+                "ckpt": None if ckpt is None else str(ckpt),
+                "summary": summarize(results),
+                "elbo": elbo,
+                "robots": [r.as_row() for r in results],
+            }
+        )
+    (output_dir / SUMMARY_NAME).write_text(json.dumps(_json_safe({"entries": entries}), indent=1))
+    if many:
+        md = table_ii_markdown(entries)
+        (output_dir / "table_ii.md").write_text(md + "\n")
+        write_csv(table_ii_rows(entries), output_dir / "table_ii.csv")
+        print(md)
+    print(f"ggik.evaluate: tables in {output_dir}")
+    return entries

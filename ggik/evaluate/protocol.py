@@ -1,0 +1,327 @@
+"""The paper's evaluation protocol (Tables I and II), diversity and the test ELBO.
+
+Table I: for every problem (q uniform within the limits, goal FK(q)) draw ``num_samples``
+configurations, take the mean, min, max, Q1 and Q3 of their position errors (mm) and rotation
+errors (deg), and report per robot the mean of each statistic over the problems. No outlier is
+trimmed. Quartiles interpolate linearly between order statistics (``torch.quantile``'s
+default, as numpy's). Success: the share of problems with at least one sample within 1 cm and
+1° (raw) and, after :func:`ggik.solve.refine` of every sample, within 1 mm and 0.1°.
+
+Diversity (per problem, then averaged over problems):
+
+- ``mean_pairwise_rad``: mean over pairs of solutions of the joint-space distance
+  ‖wrap(q_i − q_j)‖₂, each joint's difference wrapped into [−π, π] (so q and q ± 2π, the same
+  posture, are at distance 0); raw: over all samples; refined: over the successful ones.
+- ``distinct``: the number of successful solutions that are pairwise at least
+  ``distinct_threshold_rad`` apart (greedy, best first): raw at 1 cm / 1°, refined at
+  1 mm / 0.1°.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+
+import torch
+
+from ..metrics import M_TO_MM, RAD_TO_DEG, is_success, pose_errors
+from ..solve.refine import refine as refine_configurations
+from ..solve.solution import RAW_TOL, REFINED_TOL
+
+__all__ = [
+    "STATS",
+    "PAPER_TABLE_I",
+    "PAPER_TABLE_II",
+    "RobotResult",
+    "per_problem_stats",
+    "wrapped_distances",
+    "mean_pairwise_distance",
+    "count_distinct",
+    "evaluate_robot",
+    "evaluate",
+    "test_elbo",
+    "summarize",
+]
+
+STATS = ("mean", "min", "max", "q1", "q3")
+
+# The paper's Table I (one model, five robots, 32 samples): mm and degrees.
+PAPER_TABLE_I = {
+    "kuka": {"pos": (5.3, 1.7, 9.7, 3.8, 6.6), "rot": (0.4, 0.1, 0.6, 0.3, 0.5)},
+    "lwa4d": {"pos": (4.7, 1.4, 9.1, 3.2, 5.9), "rot": (0.4, 0.1, 0.6, 0.3, 0.5)},
+    "lwa4p": {"pos": (5.7, 2.2, 10.2, 4.1, 7.1), "rot": (0.4, 0.1, 0.7, 0.3, 0.6)},
+    "panda": {"pos": (12.3, 3.2, 25.5, 7.9, 15.9), "rot": (1.0, 0.2, 1.8, 0.7, 1.3)},
+    "ur10": {"pos": (9.2, 4.2, 14.7, 7.3, 11.1), "rot": (0.5, 0.2, 0.9, 0.4, 0.7)},
+}
+# The paper's Table II: mean position error (mm; None: no valid configurations) and test ELBO.
+PAPER_TABLE_II = {
+    "egnn": {"pos_mean_mm": 4.6, "test_elbo": -0.05},
+    "mpnn": {"pos_mean_mm": 143.2, "test_elbo": -8.3},
+    "gat": {"pos_mean_mm": None, "test_elbo": -12.41},
+    "gcn": {"pos_mean_mm": None, "test_elbo": -12.42},
+    "sage": {"pos_mean_mm": None, "test_elbo": -10.5},
+}
+
+
+def per_problem_stats(err: torch.Tensor) -> torch.Tensor:
+    """(P, S) errors -> (P, 5) mean, min, max, Q1, Q3 of each problem's S samples."""
+    qs = torch.quantile(err, torch.tensor([0.25, 0.75], dtype=err.dtype, device=err.device), -1)
+    return torch.stack([err.mean(-1), err.amin(-1), err.amax(-1), qs[0], qs[1]], -1)
+
+
+def wrapped_distances(q: torch.Tensor) -> torch.Tensor:
+    """(B, S, n) -> (B, S, S) joint-space distances, differences wrapped into [−π, π]."""
+    d = q.unsqueeze(-2) - q.unsqueeze(-3)
+    d = torch.remainder(d + math.pi, 2 * math.pi) - math.pi
+    return torch.linalg.vector_norm(d, dim=-1)
+
+
+def mean_pairwise_distance(q: torch.Tensor, mask: torch.Tensor | None = None) -> torch.Tensor:
+    """(B, S, n), mask (B, S) -> (B,) mean distance over pairs of masked solutions (NaN where
+    fewer than two)."""
+    B, S, _ = q.shape
+    mask = torch.ones(B, S, dtype=torch.bool, device=q.device) if mask is None else mask
+    D = wrapped_distances(q)
+    pair = mask.unsqueeze(-1) & mask.unsqueeze(-2)
+    pair &= torch.ones(S, S, dtype=torch.bool, device=q.device).triu(1)
+    num = pair.sum((-1, -2))
+    total = (D * pair).sum((-1, -2))
+    return torch.where(num > 0, total / num.clamp_min(1), torch.full_like(total, float("nan")))
+
+
+def count_distinct(q: torch.Tensor, mask: torch.Tensor, threshold: float) -> torch.Tensor:
+    """(B, S, n), mask (B, S) -> (B,) long: masked solutions kept greedily in order (best first)
+    when at least ``threshold`` (rad, see :func:`wrapped_distances`) from all kept ones."""
+    D = wrapped_distances(q)
+    B, S = mask.shape
+    kept = torch.zeros(B, S, dtype=torch.bool, device=q.device)
+    for s in range(S):
+        near = (D[:, s] < threshold) & kept
+        kept[:, s] = mask[:, s] & ~near.any(-1)
+    return kept.sum(-1)
+
+
+@dataclass
+class RobotResult:
+    """Protocol figures of one robot (errors in mm and degrees, shares in [0, 1])."""
+
+    robot: str
+    num_problems: int
+    num_samples: int
+    pos_mm: dict
+    rot_deg: dict
+    success_raw: float
+    sample_success_raw: float
+    within_limits: float
+    mean_pairwise_rad_raw: float
+    distinct_raw: float
+    time_per_goal_s: float
+    refined: bool = False
+    refined_pos_mm: dict = field(default_factory=dict)
+    refined_rot_deg: dict = field(default_factory=dict)
+    success_refined: float = float("nan")
+    sample_success_refined: float = float("nan")
+    mean_pairwise_rad_refined: float = float("nan")
+    distinct_refined: float = float("nan")
+    refine_time_per_goal_s: float = float("nan")
+    distinct_threshold_rad: float = 0.1
+    # per-sample errors (P, S) for pictures; not written to tables
+    errors: dict = field(default_factory=dict, repr=False)
+
+    def as_row(self) -> dict:
+        row = {k: v for k, v in asdict(self).items() if k != "errors"}
+        for group in ("pos_mm", "rot_deg", "refined_pos_mm", "refined_rot_deg"):
+            for stat, value in row.pop(group).items():
+                row[f"{group}_{stat}"] = value
+        return row
+
+
+def _stats_dict(err: torch.Tensor, scale: float) -> dict:
+    values = per_problem_stats(err.double() * scale).mean(0)
+    return {name: float(v) for name, v in zip(STATS, values, strict=True)}
+
+
+def _nanmean(x: torch.Tensor) -> float:
+    x = x.double()
+    return float(x[~torch.isnan(x)].mean()) if bool((~torch.isnan(x)).any()) else float("nan")
+
+
+def evaluate_robot(
+    solver,
+    robot,
+    T_goal: torch.Tensor,
+    num_samples: int = 32,
+    refine: bool = True,
+    seed: int = 0,
+    distinct_threshold_rad: float = 0.1,
+    goals_per_pass: int = 64,
+    progress=None,
+) -> RobotResult:
+    """Table I figures for one robot's problems.
+
+    Args:
+        solver: an :class:`ggik.IKSolver`.
+        T_goal: (P, 4, 4) goals in the base frame.
+        refine: also refine every sample and report the 1 mm / 0.1° figures.
+        seed: sampling seed (the same generator state starts every pass of
+            ``goals_per_pass`` goals; with the model's common random numbers a goal's samples
+            then do not depend on the pass size or on the other goals).
+        progress: a callable ``progress(done_goals)`` or None.
+    """
+    from ..data.problems import make_generator
+
+    device = solver.device
+    robot_d = solver._robot_on_device(robot)
+    P = T_goal.shape[0]
+    qs, elapsed = [], 0.0
+    for lo in range(0, P, goals_per_pass):
+        chunk = T_goal[lo : lo + goals_per_pass]
+        gen = make_generator(seed, "evaluate-sample", robot.name, device=device)
+        start = time.perf_counter()
+        sol = solver.solve(robot_d, chunk, num_samples=num_samples, generator=gen)
+        if device.type == "cuda":
+            torch.cuda.synchronize(device)
+        elapsed += time.perf_counter() - start
+        qs.append(sol.q.double())
+        if progress is not None:
+            progress(lo + chunk.shape[0])
+    q = torch.cat(qs)  # (P, S, dof), sorted best first per problem
+    T64 = T_goal.to(device=device, dtype=torch.float64)
+    pos, rot = pose_errors(robot_d.fk(q), T64.unsqueeze(1))
+    ok = is_success(pos, rot, *RAW_TOL)
+    result = RobotResult(
+        robot=robot.name,
+        num_problems=P,
+        num_samples=num_samples,
+        pos_mm=_stats_dict(pos, M_TO_MM),
+        rot_deg=_stats_dict(rot, RAD_TO_DEG),
+        success_raw=float(ok.any(-1).double().mean()),
+        sample_success_raw=float(ok.double().mean()),
+        within_limits=float(robot_d.within_limits(q, tol=1e-6).double().mean()),
+        mean_pairwise_rad_raw=_nanmean(mean_pairwise_distance(q)),
+        distinct_raw=float(count_distinct(q, ok, distinct_threshold_rad).double().mean()),
+        time_per_goal_s=elapsed / P,
+        distinct_threshold_rad=distinct_threshold_rad,
+        errors={"pos_mm": (pos * M_TO_MM).cpu(), "rot_deg": (rot * RAD_TO_DEG).cpu()},
+    )
+    if refine:
+        start = time.perf_counter()
+        res = refine_configurations(robot_d, q, T64)
+        if device.type == "cuda":
+            torch.cuda.synchronize(device)
+        result.refine_time_per_goal_s = (time.perf_counter() - start) / P
+        rpos, rrot = res.position_error.double(), res.rotation_error.double()
+        rok = is_success(rpos, rrot, *REFINED_TOL)
+        result.refined = True
+        result.refined_pos_mm = _stats_dict(rpos, M_TO_MM)
+        result.refined_rot_deg = _stats_dict(rrot, RAD_TO_DEG)
+        result.success_refined = float(rok.any(-1).double().mean())
+        result.sample_success_refined = float(rok.double().mean())
+        result.mean_pairwise_rad_refined = _nanmean(mean_pairwise_distance(res.q, rok))
+        result.distinct_refined = float(
+            count_distinct(res.q, rok, distinct_threshold_rad).double().mean()
+        )
+        result.errors["refined_pos_mm"] = (rpos * M_TO_MM).cpu()
+        result.errors["refined_rot_deg"] = (rrot * RAD_TO_DEG).cpu()
+        result.errors["refined_q"] = res.q.cpu()
+    result.errors["q"] = q.cpu()
+    return result
+
+
+def evaluate(
+    solver,
+    problems,
+    num_samples: int = 32,
+    refine: bool = True,
+    seed: int = 0,
+    distinct_threshold_rad: float = 0.1,
+    goals_per_pass: int = 64,
+    progress: bool = False,
+) -> list[RobotResult]:
+    """Table I figures for every robot of a :class:`ggik.data.ProblemSet` (or any iterable of
+    ``(robot, q, T_goal)`` triples)."""
+    results = []
+    for robot, _, T_goal in problems:
+        bar = None
+        if progress:
+            from tqdm.auto import tqdm
+
+            bar = tqdm(total=T_goal.shape[0], desc=f"evaluate {robot.name}", unit="goal")
+        callback = None if bar is None else (lambda done, bar=bar: bar.update(done - bar.n))
+        results.append(
+            evaluate_robot(
+                solver,
+                robot,
+                T_goal,
+                num_samples=num_samples,
+                refine=refine,
+                seed=seed,
+                distinct_threshold_rad=distinct_threshold_rad,
+                goals_per_pass=goals_per_pass,
+                progress=callback,
+            )
+        )
+        if bar is not None:
+            bar.close()
+    return results
+
+
+@torch.no_grad()
+def test_elbo(cvae, problems, batch_size: int = 64, seed: int = 0) -> dict[str, float]:
+    """Mean of ``cvae.loss(full, partial)`` over a problem set, per problem.
+
+    The reported ``elbo`` is the model's own ``elbo`` output (see :meth:`ggik.models.CVAE.loss`
+    for its definition), averaged over all problems of the set weighted by batch size; the
+    Monte Carlo noise of the loss is seeded per batch with ``seed``.
+    """
+    from ..data.problems import make_generator
+
+    cvae = getattr(cvae, "cvae", cvae)
+    param = next(cvae.parameters())
+    was_training = cvae.training
+    cvae.eval()
+    totals: dict[str, float] = {}
+    count = 0
+    try:
+        for i, batch in enumerate(problems.batches(batch_size, dtype=param.dtype)):
+            full, partial = batch["full"].to(param.device), batch["partial"].to(param.device)
+            gen = make_generator(seed, "test-elbo", i, device=param.device)
+            out = cvae.loss(full, partial, generator=gen)
+            n = full.num_graphs
+            for key in ("loss", "recon", "kl", "elbo"):
+                if key in out:
+                    totals[key] = totals.get(key, 0.0) + float(out[key]) * n
+            count += n
+    finally:
+        cvae.train(was_training)
+    return {key: value / count for key, value in totals.items()}
+
+
+def summarize(results: Sequence[RobotResult]) -> dict:
+    """All robots together (every problem weighted equally): the Table II row figures."""
+    total = sum(r.num_problems for r in results)
+
+    def avg(get):
+        return sum(get(r) * r.num_problems for r in results) / total
+
+    out = {"num_problems": total}
+    for stat in STATS:
+        out[f"pos_mm_{stat}"] = avg(lambda r, s=stat: r.pos_mm[s])
+        out[f"rot_deg_{stat}"] = avg(lambda r, s=stat: r.rot_deg[s])
+    for key in (
+        "success_raw",
+        "sample_success_raw",
+        "within_limits",
+        "mean_pairwise_rad_raw",
+        "distinct_raw",
+        "time_per_goal_s",
+        "success_refined",
+        "sample_success_refined",
+        "mean_pairwise_rad_refined",
+        "distinct_refined",
+        "refine_time_per_goal_s",
+    ):
+        out[key] = avg(lambda r, k=key: getattr(r, k))
+    return out
