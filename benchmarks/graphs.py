@@ -20,6 +20,7 @@ import time
 
 import torch
 import torch_geometric
+from torch_geometric.data import Batch
 
 import ggik
 from ggik.graph import full_graph, joints_from_points, partial_graph, points, problem_graphs
@@ -67,6 +68,27 @@ def bench_batches(robot_names, sizes, seconds):
                 f"{name:6} {B:>6} {t_pair * 1e3:>9.2f} {B / t_pair:>16,.0f} "
                 f"{t_sep * 1e3:>12.2f} {B / t_sep:>20,.0f} {t_sep / t_pair:>14.2f}"
             )
+
+
+def bench_collate_baseline(name="panda", B=1024):
+    """The vectorised path next to per-graph Data objects collated by PyG."""
+    print(f"\n## Vectorised vs per-graph Data + Batch.from_data_list ({name}, batch {B})")
+    robot = ggik.load_robot(name)
+    gen = torch.Generator().manual_seed(SEED)
+
+    def per_graph():
+        q = robot.sample(B, gen)
+        T = robot.fk(q)
+        fulls = [full_graph(robot, q[i]) for i in range(B)]
+        partials = [partial_graph(robot, T[i]) for i in range(B)]
+        return Batch.from_data_list(fulls), Batch.from_data_list(partials)
+
+    t_vec = median_time(lambda: problem_graphs(robot, robot.sample(B, gen)))
+    t_loop = median_time(per_graph, min_repeats=3, min_seconds=0.0)
+    print(
+        f"vectorised {t_vec * 1e3:.2f} ms ({B / t_vec:,.0f} problems/s), per-graph "
+        f"{t_loop * 1e3:.1f} ms ({B / t_loop:,.0f} problems/s): {t_loop / t_vec:.0f}x"
+    )
 
 
 def bench_recovery(robot_names, goal_counts, seconds, samples=32):
@@ -127,6 +149,7 @@ def main():
     sizes = [128, 4096] if args.quick else [128, 1024, 4096, 16384]
     goals = [1, 100] if args.quick else [1, 10, 100, 1000]
     bench_batches(["panda", "ur10"], sizes, seconds)
+    bench_collate_baseline()
     bench_recovery(["panda", "ur10"], goals, seconds)
     bench_noise(ggik.list_robots(), [0, 1, 5, 10, 20], 500 if args.quick else 2000)
 

@@ -109,9 +109,9 @@ class GraphStructure:
         anchor_pair = known_node[src] & known_node[tgt]
         self.known_edge = self.constant_edge | anchor_pair
         # Partial graphs rely on this layout: base anchors first, goal anchors last.
-        assert known_node.tolist() == [True] * 4 + [False] * (N - 4 - len(ee_nodes)) + [True] * len(
-            ee_nodes
-        )
+        k = len(ee_nodes)
+        assert bool(known_node[:4].all() and known_node[N - k :].all())
+        assert not bool(known_node[4 : N - k].any())
         spread = (P.amax(0) - P.amin(0)).norm(dim=-1)
         self.constant_node = spread <= _CONST_TOL
 
