@@ -354,3 +354,17 @@ def test_a_few_steps_reduce_the_loss():
         losses.append(out["loss"].item())
     first, last = sum(losses[:5]) / 5, sum(losses[-5:]) / 5
     assert math.isfinite(last) and last < 0.7 * first, (first, last)
+
+
+@pytest.mark.parametrize("arch", ["egnn", "mpnn", "gat"])
+def test_autocast_bfloat16(arch):
+    # what Lightning's bf16-mixed precision does; densities stay in float32
+    torch.manual_seed(0)
+    model = CVAE(arch=arch, hidden_channels=8, num_layers=2)
+    full, partial = robot_batch(torch.float32)
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        out = model.loss(full, partial, generator=gen())
+        samples = model.sample(partial, 2, generator=gen())
+    assert all(torch.isfinite(v) and v.dtype == torch.float32 for v in out.values())
+    out["loss"].backward()
+    assert samples.dtype == torch.float32 and torch.isfinite(samples).all()

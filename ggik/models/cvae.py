@@ -29,8 +29,8 @@ PAPER_CONFIG: dict = {
 
 # Sampling decodes all replicas in one pass up to this many edges, then in chunks of whole
 # replicas (identical results: replicas never exchange messages). It caps the peak memory of
-# e.g. 100 goals x 32 samples at paper width (1M edges -> ~0.5 GB per (E, F) buffer).
-_DECODE_EDGE_BUDGET = 1 << 20
+# e.g. 100 goals x 32 samples at paper width (~1M edges) at ~0.25 GB per (E, F) buffer.
+_DECODE_EDGE_BUDGET = 1 << 19
 
 
 class _Graph:
@@ -216,13 +216,19 @@ class CVAE(nn.Module):
     def _scale(self, raw: Tensor) -> Tensor:
         return F.softplus(raw) + self.min_scale
 
+    @staticmethod
+    def _at_least_float32(x: Tensor) -> Tensor:
+        # Under autocast the heads return bf16/fp16; densities and scales need float32.
+        return x.to(torch.promote_types(x.dtype, torch.float32))
+
     def _posterior(self, g: _Graph) -> tuple[Tensor, Tensor]:
         out, _ = self.encoder(g.h, g.pos, g.edge_index, g.edge_feat, g.batch)
-        mu, raw = out.chunk(2, dim=-1)
+        mu, raw = self._at_least_float32(out).chunk(2, dim=-1)
         return mu, self._scale(raw)
 
     def _prior(self, g: _Graph) -> tuple[Tensor, Tensor, Tensor]:
         out, _ = self.prior_net(g.h, g.pos, g.edge_index, g.edge_feat, g.batch)
+        out = self._at_least_float32(out)
         K, L = self.num_components, self.latent_channels
         logits, rest = out.split([K, 2 * K * L], dim=-1)
         mu, raw = rest.view(-1, K, 2 * L).chunk(2, dim=-1)

@@ -58,6 +58,21 @@ def uniform_(tensor: Tensor | None, fan_in: int) -> None:
         nn.init.uniform_(tensor, -bound, bound)
 
 
+def segment_sum(src: Tensor, index: Tensor, dim_size: int) -> Tensor:
+    """Sum rows of src (E, C) into dim_size rows by index (E,): out[i] = sum_{e: index[e]=i}.
+
+    ``index_add_`` rather than a scatter with a broadcast index: its backward is one
+    ``index_select`` instead of a ``gather`` over an (E, C) index, 2-3x faster on CPU here.
+    """
+    return src.new_zeros((dim_size,) + src.shape[1:]).index_add_(0, index, src)
+
+
+def segment_mean(src: Tensor, index: Tensor, dim_size: int) -> Tensor:
+    """Mean of rows of src (E, C) per index (0 for an index without rows)."""
+    count = segment_sum(src.new_ones(index.shape), index, dim_size).clamp_min(1.0)
+    return segment_sum(src, index, dim_size) / count.unsqueeze(-1)
+
+
 class PairMLP(nn.Module):
     r"""The edge network :math:`\phi(h_i, h_j, e_{ij}) = \sigma(W_2\,\sigma(W_1 [h_i, h_j,
     e_{ij}] + b_1) + b_2)` of a message-passing layer, with :math:`W_1` stored split as
@@ -96,5 +111,6 @@ class PairMLP(nn.Module):
         # neither add needs its output for the backward pass.
         pre = part_i.add_(part_j)
         if edge_in is not None:
-            pre = pre.addmm_(edge_in, self.weight_edge.t())
+            # in-place ops are not autocast: match pre's dtype (bf16/fp16 under autocast)
+            pre = pre.addmm_(edge_in.to(pre.dtype), self.weight_edge.t().to(pre.dtype))
         return self.act(self.lin2(self.act(pre)))

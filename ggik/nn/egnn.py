@@ -5,7 +5,6 @@ from __future__ import annotations
 import torch
 from torch import Tensor, nn
 from torch_geometric.nn import MessagePassing
-from torch_geometric.nn.aggr import MeanAggregation, SumAggregation
 
 from ._utils import (
     PairMLP,
@@ -14,6 +13,8 @@ from ._utils import (
     check_float,
     check_positive_int,
     resolve_act,
+    segment_mean,
+    segment_sum,
 )
 from .registry import GNNLayer, register_layer
 
@@ -115,7 +116,6 @@ class EGNNLayer(MessagePassing, GNNLayer):
         if update_pos:
             self.coord_lin = nn.Linear(F, F)
             self.coord_out = nn.Linear(F, 1, bias=False)
-            self.coord_aggr = MeanAggregation() if coords_agg == "mean" else SumAggregation()
         if update_h:
             self.node_lin1 = nn.Linear(2 * F, F)
             self.node_lin2 = nn.Linear(F, F)
@@ -175,12 +175,13 @@ class EGNNLayer(MessagePassing, GNNLayer):
         self, inputs: tuple[Tensor, Tensor | None], index: Tensor, ptr=None, dim_size=None
     ) -> tuple[Tensor | None, Tensor | None]:
         m, trans = inputs
-        m_i = None
+        m_i = dpos = None
         if self.update_h:
-            m_i = self.aggr_module(m, index, ptr=ptr, dim_size=dim_size, dim=0)
-        dpos = None
+            reduce = segment_sum if self.msg_agg == "sum" else segment_mean
+            m_i = reduce(m, index, dim_size)
         if trans is not None:
-            dpos = self.coord_aggr(trans, index, ptr=ptr, dim_size=dim_size, dim=0)
+            reduce = segment_sum if self.coords_agg == "sum" else segment_mean
+            dpos = reduce(trans, index, dim_size)
         return m_i, dpos
 
     def update(self, inputs, h: Tensor, x: Tensor, pos: Tensor) -> tuple[Tensor, Tensor]:

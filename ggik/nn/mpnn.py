@@ -6,7 +6,16 @@ import torch
 from torch import Tensor, nn
 from torch_geometric.nn import MessagePassing
 
-from ._utils import PairMLP, check_bool, check_choice, check_float, check_positive_int, resolve_act
+from ._utils import (
+    PairMLP,
+    check_bool,
+    check_choice,
+    check_float,
+    check_positive_int,
+    resolve_act,
+    segment_mean,
+    segment_sum,
+)
 from .registry import GNNLayer, register_layer
 
 __all__ = ["MPNNLayer"]
@@ -118,6 +127,13 @@ class MPNNLayer(MessagePassing, GNNLayer):
         if self.dropout > 0.0:
             m = nn.functional.dropout(m, self.dropout, self.training)
         return m
+
+    def aggregate(self, inputs: Tensor, index: Tensor, ptr=None, dim_size=None) -> Tensor:
+        if self.aggr_name == "sum":
+            return segment_sum(inputs, index, dim_size)
+        if self.aggr_name == "mean":
+            return segment_mean(inputs, index, dim_size)
+        return self.aggr_module(inputs, index, ptr=ptr, dim_size=dim_size, dim=0)
 
     def __repr__(self) -> str:
         return (
