@@ -199,10 +199,11 @@ def _graphs(
     device, dtype = pos.device, pos.dtype
     h = struct.cast("h", dtype, device)
     if single:
+        # own copies: a single graph is cheap, and the structure's templates must stay intact
         return Data(
             pos=pos[0],
-            h=h,
-            edge_index=struct.cast("edge_index", None, device),
+            h=h.clone(),
+            edge_index=struct.cast("edge_index", None, device).clone(),
             edge_attr=edge_attr.reshape(-1, 1),
             known_node=known_node,
             known_edge=known_edge,
