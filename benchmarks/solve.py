@@ -1,0 +1,248 @@
+"""Solving speed and quality: ggik (raw and refined) beside numerical IK, in one run.
+
+    python benchmarks/solve.py [--ckpt PATH] [--robots panda ur10] [--goals 20]
+                               [--ikpy-goals 5] [--threads 2] [--seed 0] [--random-model default]
+
+(``ckpt=PATH`` works too.) Methods, each asked for S = 1 and S = 32 solutions per goal:
+
+* ``ggik raw``: :meth:`ggik.IKSolver.solve` (partial graph, one batched CVAE pass, joint
+  recovery, FK, errors, sort);
+* ``ggik refined``: the same with ``refine=True`` (batched Levenberg–Marquardt polish of every
+  sample inside the joint limits, ``ggik.solve.refine``);
+* ``random-restart LM``: the same polish from S configurations uniform within the limits
+  (``ggik.solve.random_restart_ik``), i.e. the numerical baseline without the model;
+* ``pytorch-kinematics``: its batched ``PseudoInverseIK`` (damped least squares, S uniform
+  retries, joint limits enforced, 100 iterations, tolerances 1e-5 m / 1e-4 rad);
+* ``ikpy``: ``Chain.inverse_kinematics_frame`` (scipy, one solution per call) from S uniform
+  starts, on the first ``--ikpy-goals`` goals only (it is slow).
+
+Figures per method: success rate (share of goals with a solution within 1 cm / 1° and within
+1 mm / 0.1°; every method's solutions are checked with ggik's FK and metrics), distinct
+solutions per goal (successful at 1 mm / 0.1°, pairwise ≥ 0.1 rad apart in wrapped joint
+space; for ggik raw at 1 cm / 1°), wall time per goal solving one goal per call (mean over the
+goals) and all goals in one call (batched), and time ratios against ggik refined.
+
+Without ``--ckpt`` the model has RANDOM WEIGHTS: the timings are real, its accuracy is not. On a
+shared CPU compare the rows of one run, not numbers across runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import sys
+import time
+import warnings
+
+os.environ.setdefault("MALLOC_MMAP_THRESHOLD_", "1073741824")
+os.environ.setdefault("MALLOC_TRIM_THRESHOLD_", "1073741824")
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+import torch_geometric  # noqa: E402
+
+import ggik  # noqa: E402
+from ggik.evaluate import count_distinct  # noqa: E402
+from ggik.evaluate.report import markdown_table  # noqa: E402
+from ggik.metrics import is_success, pose_errors  # noqa: E402
+from ggik.robots import builtin_urdf_path  # noqa: E402
+from ggik.solve import IKSolver, random_restart_ik  # noqa: E402
+
+SAMPLE_COUNTS = (1, 32)
+
+
+def build_solver(ckpt: str | None, random_model: str, seed: int) -> tuple[IKSolver, str]:
+    if ckpt:
+        return IKSolver.from_checkpoint(ckpt), f"checkpoint {ckpt}"
+    from ggik.models import CVAE, PAPER_CONFIG
+
+    torch.manual_seed(seed)
+    config = PAPER_CONFIG if random_model == "paper" else {}
+    cvae = CVAE(arch="egnn", **config).eval()
+    return IKSolver(cvae), f"RANDOM WEIGHTS ({random_model} size): accuracy meaningless"
+
+
+class Method:
+    """One IK method: ``solve(T (G, 4, 4) float64, S) -> q (G, S, dof) float64``."""
+
+    def __init__(self, name: str, robot, fn, goals: int | None = None):
+        self.name, self.robot, self.fn, self.goals = name, robot, fn, goals
+
+    def __call__(self, T, S):
+        return self.fn(T, S)
+
+
+def ggik_methods(solver, robot, seed):
+    def run(refine):
+        def fn(T, S):
+            gen = torch.Generator().manual_seed(seed)
+            return solver.solve(robot, T, num_samples=S, refine=refine, generator=gen).q.double()
+
+        return fn
+
+    return [Method("ggik raw", robot, run(False)), Method("ggik refined", robot, run(True))]
+
+
+def random_restart_method(robot, seed):
+    def fn(T, S):
+        gen = torch.Generator().manual_seed(seed)
+        return random_restart_ik(robot, T, S, generator=gen).q
+
+    return Method("random-restart LM", robot, fn)
+
+
+def pk_method(robot):
+    import pytorch_kinematics as pk
+
+    with open(builtin_urdf_path(robot.name)) as f:
+        chain = pk.build_serial_chain_from_urdf(f.read(), robot.ee_link, robot.base_link)
+    chain = chain.to(dtype=torch.float64)
+    limits = torch.stack([robot.lower, robot.upper], -1).double()
+    solvers = {}
+
+    def fn(T, S):
+        if S not in solvers:
+            solvers[S] = pk.PseudoInverseIK(
+                chain, num_retries=S, joint_limits=limits, max_iterations=100,
+                pos_tolerance=1e-5, rot_tolerance=1e-4, early_stopping_any_converged=False,
+            )  # fmt: skip
+        sol = solvers[S].solve(pk.Transform3d(matrix=T, dtype=torch.float64))
+        return sol.solutions.double()
+
+    return Method("pytorch-kinematics", robot, fn)
+
+
+def ikpy_method(robot, seed, goals):
+    import ikpy.chain
+
+    path = str(builtin_urdf_path(robot.name))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        probe = ikpy.chain.Chain.from_urdf_file(path, base_elements=[robot.base_link])
+        mask = [getattr(link, "joint_type", None) in ("revolute", "continuous") for link in
+                probe.links]  # fmt: skip
+        chain = ikpy.chain.Chain.from_urdf_file(
+            path, base_elements=[robot.base_link], active_links_mask=mask
+        )
+    active = np.array(mask)
+    lower, upper = robot.lower.double().numpy(), robot.upper.double().numpy()
+
+    def fn(T, S):
+        rng = np.random.default_rng(seed)
+        out = np.zeros((T.shape[0], S, robot.dof))
+        for g in range(T.shape[0]):
+            for s in range(S):
+                start = np.zeros(len(active))
+                start[active] = lower + rng.random(robot.dof) * (upper - lower)
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    full = chain.inverse_kinematics_frame(
+                        T[g].numpy(), initial_position=start, orientation_mode="all"
+                    )
+                out[g, s] = full[active]
+        return torch.from_numpy(out)
+
+    return Method("ikpy", robot, fn, goals=goals)
+
+
+def measure(method: Method, T: torch.Tensor, S: int) -> dict:
+    robot = method.robot
+    G = T.shape[0] if method.goals is None else min(method.goals, T.shape[0])
+    T = T[:G]
+    method(T[:1], S)  # warm-up (caches, graph structure, first-call allocations)
+    times = []
+    for g in range(G):
+        start = time.perf_counter()
+        method(T[g : g + 1], S)
+        times.append(time.perf_counter() - start)
+    one_per_call = statistics.median(times)
+    start = time.perf_counter()
+    q = method(T, S)
+    batched = (time.perf_counter() - start) / G
+    pos, rot = pose_errors(robot.fk(q), T[:, None])
+    in_limits = robot.within_limits(q, tol=1e-6)
+    raw_ok = is_success(pos, rot, 10.0, 1.0) & in_limits
+    ok = is_success(pos, rot, 1.0, 0.1) & in_limits
+    distinct_mask = raw_ok if method.name == "ggik raw" else ok
+    return {
+        "method": method.name,
+        "robot": robot.name,
+        "S": S,
+        "goals": G,
+        "success_1cm": float(raw_ok.any(-1).double().mean()),
+        "success_1mm": float(ok.any(-1).double().mean()),
+        "distinct": float(count_distinct(q, distinct_mask, 0.1).double().mean()),
+        "ms_per_goal": 1000 * one_per_call,
+        "ms_per_goal_batched": 1000 * batched,
+    }
+
+
+def main(argv=None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    argv = [f"--{a}" if "=" in a and not a.startswith("-") else a for a in argv]
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--ckpt", default=None, help="a trained GGIK checkpoint")
+    parser.add_argument("--robots", nargs="+", default=["panda", "ur10"])
+    parser.add_argument("--goals", type=int, default=20)
+    parser.add_argument("--ikpy-goals", type=int, default=5)
+    parser.add_argument("--threads", type=int, default=torch.get_num_threads())
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--random-model", choices=["default", "paper"], default="default")
+    parser.add_argument("--no-ikpy", action="store_true")
+    parser.add_argument("--no-pk", action="store_true")
+    args = parser.parse_args(argv)
+
+    torch.set_num_threads(args.threads)
+    solver, model_desc = build_solver(args.ckpt, args.random_model, args.seed)
+    params = sum(p.numel() for p in solver.cvae.parameters())
+    print("benchmarks/solve.py: IK solving, ggik beside numerical IK")
+    print(f"  device: CPU ({platform.processor() or platform.machine()}), threads {args.threads}")
+    malloc = os.environ.get("MALLOC_MMAP_THRESHOLD_")
+    print(f"  torch {torch.__version__}, torch_geometric {torch_geometric.__version__}, "
+          f"seed {args.seed}, MALLOC_MMAP_THRESHOLD_={malloc}")  # fmt: skip
+    print(f"  model: {model_desc}; {params:,} parameters, config {solver.cvae.config}")
+    print(f"  goals: {args.goals} per robot (ikpy: {args.ikpy_goals}), q uniform within limits")
+    rows = []
+    for name in args.robots:
+        robot = ggik.load_robot(name).double()
+        gen = torch.Generator().manual_seed(args.seed + 1)
+        T = robot.fk(robot.sample(args.goals, gen))
+        methods = ggik_methods(solver, robot, args.seed) + [random_restart_method(robot, args.seed)]
+        if not args.no_pk:
+            methods.append(pk_method(robot))
+        if not args.no_ikpy and args.ikpy_goals > 0:
+            methods.append(ikpy_method(robot, args.seed, args.ikpy_goals))
+        for method in methods:
+            for S in SAMPLE_COUNTS:
+                row = measure(method, T, S)
+                rows.append(row)
+                print(f"  {row['robot']:6s} {row['method']:19s} S={S:<3d} done", flush=True)
+    ref = {(r["robot"], r["S"]): r for r in rows if r["method"] == "ggik refined"}
+    headers = ["robot", "method", "S", "goals", "ok 1cm/1°", "ok 1mm/0.1°", "distinct",
+               "ms/goal", "ms/goal batched", "× ggik refined"]  # fmt: skip
+    table = [
+        [r["robot"], r["method"], str(r["S"]), str(r["goals"]),
+         f"{100 * r['success_1cm']:.1f} %", f"{100 * r['success_1mm']:.1f} %",
+         f"{r['distinct']:.1f}", f"{r['ms_per_goal']:.1f}", f"{r['ms_per_goal_batched']:.2f}",
+         f"{r['ms_per_goal'] / ref[(r['robot'], r['S'])]['ms_per_goal']:.2f}"]
+        for r in rows
+    ]  # fmt: skip
+    print()
+    print(markdown_table(headers, table))
+    print()
+    print(
+        "ok: share of goals with a solution inside the limits within the tolerance; distinct: "
+        "successful solutions (1 mm/0.1°; ggik raw: 1 cm/1°) pairwise >= 0.1 rad apart; "
+        "ms/goal: median over goals solved one per call; batched: all goals in one call; "
+        "× ggik refined: ms/goal over ggik refined's at the same S."
+    )
+    if not args.ckpt:
+        print("NOTE: random model weights (no --ckpt): ggik raw accuracy is meaningless; "
+              "ggik refined then measures refinement from uninformed samples.")  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
