@@ -283,8 +283,9 @@ class Robot(nn.Module):
         s = torch.sin(qt).unbind(0)
         P, Q, H = C.first_canonical if canonical else C.first_base
         U = torch.addcmul(torch.addcmul(H, P, c[0]), Q, s[0])  # (6, 3, B)
-        if keep_frames:
-            zt = [C.frame0.expand(2, 3, B), U[4:6]]
+        if keep_frames:  # z axes and origins (3, B) of F0, F1, ...
+            zs = [C.frame0[0].expand(3, B), U[4]]
+            ts = [C.frame0[1].expand(3, B), U[5]]
         if n == 1:
             E, F, G = C.x0_canonical if canonical else C.x0_base
             Y = torch.cat((torch.addcmul(F * s[0], E, c[0]), G.expand(2, 3, B)))
@@ -294,15 +295,20 @@ class Robot(nn.Module):
             if i + 1 < n:
                 U = torch.mm(K[i], Y.view(4, 3 * B)).view(6, 3, B)
                 if keep_frames:
-                    zt.append(U[4:6])
+                    zs.append(U[4])
+                    ts.append(U[5])
         T = torch.addmm(C.out_bias, Y.view(12, B).t(), C.K_out).view(lead + (4, 4))
         if not keep_frames:
             return T
         if n > 1:
-            zt.append(torch.mm(C.K_last_zt, Y.view(4, 3 * B)).view(2, 3, B))
-        # (n+1, 2, 3, B) -> (2, B, n+1, 3): z axes and origins, each contiguous
-        z, t = torch.stack(zt).permute(1, 3, 0, 2).contiguous().unbind(0)
-        return T, z.view(lead + (n + 1, 3)), t.view(lead + (n + 1, 3))
+            z_n, t_n = torch.mm(C.K_last_zt, Y.view(4, 3 * B)).view(2, 3, B)
+            zs.append(z_n)
+            ts.append(t_n)
+        # (n+1, 3, B) -> (B, n+1, 3) as a 2-D transpose (torch's fast path for that copy)
+        shape = lead + (n + 1, 3)
+        z = torch.stack(zs).view(3 * (n + 1), B).t().contiguous().view(shape)
+        t = torch.stack(ts).view(3 * (n + 1), B).t().contiguous().view(shape)
+        return T, z, t
 
     def fk(self, q: torch.Tensor) -> torch.Tensor:
         """End-effector pose in ``base_link``.
