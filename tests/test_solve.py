@@ -353,3 +353,18 @@ def test_cli_bad_input_is_one_clear_line(tmp_path):
     assert res.returncode != 0
     assert "ggik.solve: error: unknown robot 'nosuchbot'" in res.stderr
     assert "Traceback" not in res.stderr
+
+
+@pytest.mark.gpu
+def test_solver_runs_on_the_models_cuda_device(tiny_ckpt, panda, goals):
+    if not torch.cuda.is_available():
+        pytest.skip("no CUDA device")
+    solver = IKSolver.from_checkpoint(tiny_ckpt, map_location="cuda")
+    assert solver.device.type == "cuda"
+    gen = torch.Generator(device="cuda").manual_seed(0)
+    sol = solver.solve(panda, goals, num_samples=16, refine=True, generator=gen)
+    assert sol.q.device.type == "cuda" and sol.q.shape == (3, 16, 7)
+    assert panda.lower.device.type == "cpu"  # the user's robot is not moved
+    pos, rot = pose_errors(panda.fk(sol.q.cpu()), goals[:, None])
+    torch.testing.assert_close(sol.position_error.cpu(), pos, atol=1e-9, rtol=1e-6)
+    assert bool(sol.within_limits.all())

@@ -14,7 +14,9 @@ columns of joints that sit on a limit and are pushed outwards by the gradient ze
 set), and projects :math:`q + \delta` onto the joint-limit box. A step is kept only when it
 lowers :math:`\lVert e \rVert^2`; then :math:`\lambda` shrinks, otherwise it grows. A sample
 stops when it meets the tolerances, when :math:`\lambda` exceeds ``max_damping`` (no descent
-left: a local minimum or a limit corner), or after ``max_iters`` steps. All arithmetic is in
+left: a local minimum or a limit corner), after 10 steps in a row that lower its cost by less
+than a millionth (a local minimum approached by ever smaller steps), or after ``max_iters``
+steps. All arithmetic is in
 float64, whatever the input dtype.
 """
 
@@ -43,6 +45,10 @@ __all__ = [
 # sample is a success with a wide margin and float32 round-off of the result cannot undo it.
 DEFAULT_POS_TOL = 1e-5  # metres
 DEFAULT_ROT_TOL = 1e-4  # radians
+# A sample also stops after this many steps in a row that lower its cost by less than this
+# fraction (a local minimum: accepted steps that gain nothing keep λ from ever growing).
+_STALL_STEPS = 10
+_STALL_GAIN = 1e-6
 
 
 @dataclass
@@ -137,10 +143,12 @@ def _lm(robot, q, R_goal, t_goal, lower, upper, *, max_iters, pos_tol, rot_tol, 
     # pose, so it wraps around instead of sticking (the UR10's elbow at ±π).
     period_ok = (upper - lower) >= 2 * math.pi - 1e-9
 
+    stall = torch.zeros(M, dtype=torch.long, device=q.device)
+
     def done_mask():
         pos_ok = torch.linalg.vector_norm(e[:, :3], dim=-1) <= pos_tol
         rot_ok = torch.linalg.vector_norm(e[:, 3:], dim=-1) <= rot_tol * rot_weight
-        return (pos_ok & rot_ok) | (lam > max_damping)
+        return (pos_ok & rot_ok) | (lam > max_damping) | (stall >= _STALL_STEPS)
 
     for _ in range(max_iters):
         idx = torch.nonzero(~done_mask()).flatten()
@@ -160,11 +168,15 @@ def _lm(robot, q, R_goal, t_goal, lower, upper, *, max_iters, pos_tol, rot_tol, 
         R_n, t_n, o_n, z_n = _chain(robot, q_new)
         e_n = _residual(R_n, t_n, R_goal[idx], t_goal[idx], rot_weight)
         cost_n = (e_n * e_n).sum(-1)
-        accept = cost_n < cost[idx]
+        cost_a = cost[idx]
+        accept = cost_n < cost_a
+        # steps that gain almost nothing: a local minimum (often on a limit), not a solution
+        progress = cost_n < cost_a * (1 - _STALL_GAIN)
+        stall[idx] = torch.where(progress, 0, stall[idx] + 1)
         keep, keep3 = accept[:, None], accept[:, None, None]
         q[idx] = torch.where(keep, q_new, qa)
         e[idx] = torch.where(keep, e_n, ea)
-        cost[idx] = torch.where(accept, cost_n, cost[idx])
+        cost[idx] = torch.where(accept, cost_n, cost_a)
         origins[idx] = torch.where(keep3, o_n, origins[idx])
         zs[idx] = torch.where(keep3, z_n, zs[idx])
         lam[idx] = torch.where(accept, (lama / 3).clamp_min(1e-12), lama * 4)
