@@ -114,6 +114,14 @@ def main(argv=None) -> int:
         f"pytorch-kinematics {_version('pytorch-kinematics')}"
     )
     print(f"timing: median of {args.repeats} interleaved blocks of ~{args.block_ms:g} ms per cell")
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else 0.0
+    if load > (os.cpu_count() or 1) - 0.5:
+        # Seen here: every OpenMP/MKL parallel region (even a 6x4x192 GEMM) can wait a whole
+        # scheduler slice (~30 ms) when the cores are taken, so multi-threaded cells go erratic.
+        print(
+            f"warning: CPU busy before the run (load {load:.1f} on {os.cpu_count()} CPUs); "
+            "multi-threaded timings will be erratic, --threads 1 is steadier"
+        )
     print()
     header = "| robot | batch | ggik cfg/s | pk cfg/s | ggik/pk | ggik µs/call | pk µs/call |"
     if args.backward:
