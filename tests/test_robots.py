@@ -470,6 +470,40 @@ def test_prismatic_joint_in_chain(tmp_path):
     assert ggik.load_robot(path, ee_link="b").dof == 1
 
 
+@pytest.mark.parametrize("kind", ["floating", "planar"])
+def test_other_unsupported_joint_types(tmp_path, kind):
+    path = tmp_path / f"{kind}.urdf"
+    path.write_text(_urdf(_joint("j1", "a", "b") + _joint("odd", "b", "c", kind=kind)))
+    with pytest.raises(RobotError, match=f"'odd'.*is {kind}"):
+        ggik.load_robot(path)
+
+
+def test_mimic_joint_in_chain(tmp_path):
+    mimic = _joint("j2", "b", "c").replace("</joint>", '<mimic joint="j1"/></joint>')
+    path = tmp_path / "mimic.urdf"
+    path.write_text(_urdf(_joint("j1", "a", "b") + mimic))
+    with pytest.raises(RobotError, match="'j2' mimics 'j1'"):
+        ggik.load_robot(path)
+
+
+def test_inconsistent_trees(tmp_path):
+    two_parents = tmp_path / "two_parents.urdf"
+    two_parents.write_text(_urdf(_joint("j1", "a", "c") + _joint("j2", "b", "c")))
+    with pytest.raises(RobotError, match="link 'c' has two parent joints"):
+        ggik.load_robot(two_parents)
+    cycle = tmp_path / "cycle.urdf"
+    cycle.write_text(_urdf(_joint("j1", "a", "b") + _joint("j2", "b", "a"), links=("a", "b")))
+    with pytest.raises(RobotError, match="no root link"):
+        ggik.load_robot(cycle)
+    with pytest.raises(RobotError, match="cycle"):
+        ggik.load_robot(cycle, base_link="a", ee_link="b")
+    forest = tmp_path / "forest.urdf"
+    forest.write_text(_urdf(_joint("j1", "a", "b"), links=("a", "b", "lonely")))
+    with pytest.raises(RobotError, match=r"several root links \['a', 'lonely'\]"):
+        ggik.load_robot(forest)
+    assert ggik.load_robot(forest, base_link="a").dof == 1
+
+
 def test_ee_link_not_in_file(erd_robots):
     with pytest.raises(RobotError, match="ee_link 'hand' is not a link"):
         ggik.load_robot(erd_robots / "ur_description/urdf/ur5_robot.urdf", ee_link="hand")
