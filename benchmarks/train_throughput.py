@@ -70,7 +70,7 @@ def bench(preset: str, arch: str, steps: int, warmup: int, device: str, seed: in
         if i >= warmup:
             data_t.append(t1 - t0)
             model_t.append(t2 - t1)
-    step = statistics.median([a + b for a, b in zip(data_t, model_t)])
+    step = statistics.median([a + b for a, b in zip(data_t, model_t, strict=True)])
     return {
         "preset": preset,
         "arch": arch,

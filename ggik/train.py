@@ -118,8 +118,9 @@ def _make_loggers(cfg) -> list:
 
 def _make_callbacks(cfg, has_logger: bool) -> list:
     from hydra.utils import instantiate
-    from lightning.pytorch.callbacks import LearningRateMonitor
+    from lightning.pytorch.callbacks import LearningRateMonitor, ProgressBar
 
+    show_progress = bool(cfg.trainer.get("enable_progress_bar", True))
     callbacks = []
     for name, spec in (cfg.get("callbacks") or {}).items():
         if spec is None:
@@ -129,6 +130,8 @@ def _make_callbacks(cfg, has_logger: bool) -> list:
         callback = instantiate(spec)
         if isinstance(callback, LearningRateMonitor) and not has_logger:
             continue  # it needs a logger to write to
+        if isinstance(callback, ProgressBar) and not show_progress:
+            continue  # trainer.enable_progress_bar=false switches every progress bar off
         callbacks.append(callback)
     return callbacks
 
@@ -169,6 +172,35 @@ def _init_weights(module, path: str) -> None:
 # -- the run ---------------------------------------------------------------------------------------
 
 
+class _DropTips(logging.Filter):
+    def filter(self, record: logging.LogRecord) -> bool:
+        return "Tip:" not in str(record.msg)
+
+
+def _tidy_output() -> None:
+    """One line per message and no warnings that are expected and harmless here."""
+    import warnings
+
+    root = logging.getLogger()
+    for name in ("lightning", "lightning.pytorch", "lightning.fabric"):
+        logger = logging.getLogger(name)
+        if root.handlers:  # Hydra's console/file handlers are set: let messages reach them once
+            for handler in list(logger.handlers):
+                if isinstance(handler, logging.StreamHandler):
+                    logger.removeHandler(handler)
+            logger.propagate = True
+    rank_zero = logging.getLogger("lightning.pytorch.utilities.rank_zero")
+    if not any(isinstance(f, _DropTips) for f in rank_zero.filters):
+        rank_zero.addFilter(_DropTips())
+    # the stream splits batches over workers itself (see ProblemStream)
+    warnings.filterwarnings("ignore", message=r"Your `IterableDataset` has `__len__` defined")
+    # a Lightning 2.6 internal call deprecated by torch 2.13
+    warnings.filterwarnings("ignore", message=r"`isinstance\(treespec, LeafSpec\)` is deprecated")
+    # batches are made in the main process on purpose (cheap FK); see data.num_workers
+    warnings.filterwarnings("ignore", message=r".*does not have many workers.*")
+    warnings.filterwarnings("ignore", message=r"`torch.jit.script` is deprecated")
+
+
 def train(cfg, callbacks: list | None = None) -> dict:
     """Train with a composed config (the body of ``python -m ggik.train``).
 
@@ -191,6 +223,7 @@ def train(cfg, callbacks: list | None = None) -> dict:
     from .training.checkpoint import read_checkpoint
 
     t0 = time.perf_counter()
+    _tidy_output()
     pl.seed_everything(int(cfg.seed), workers=True, verbose=False)
     plain = OmegaConf.to_container(cfg, resolve=True)
 

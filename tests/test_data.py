@@ -88,7 +88,7 @@ def test_stream_batch_content(robots):
     assert full.pos.dtype == torch.float32
     # q uniform within limits: the first problem's joint angles are inside the limits
     qs = stream.problems(0)
-    for robot, q in zip(robots, qs):
+    for robot, q in zip(robots, qs, strict=True):
         assert bool(robot.within_limits(q.double(), tol=1e-6).all())
 
 
@@ -120,7 +120,7 @@ def test_stream_workers_give_the_same_batches(robots):
     plain = list(StreamLoader(stream))
     with_workers = list(StreamLoader(stream, num_workers=2))
     assert len(plain) == len(with_workers) == 5
-    for a, b in zip(plain, with_workers):
+    for a, b in zip(plain, with_workers, strict=True):
         _same_batch(a, b)
     _same_batch(plain[0], stream.batch(5))
 
@@ -165,7 +165,7 @@ def test_problem_set_is_seeded_and_cached(tmp_path, robots):
     mtimes = {p: p.stat().st_mtime_ns for p in tmp_path.iterdir()}
     b = ProblemSet(robots, 6, seed=0, split="val", cache_dir=tmp_path)
     assert {p: p.stat().st_mtime_ns for p in tmp_path.iterdir()} == mtimes
-    for pa, pb in zip(a, b):
+    for pa, pb in zip(a, b, strict=True):
         torch.testing.assert_close(pa.q, pb.q, rtol=0, atol=0)
     # in memory without a cache: the same content
     c = ProblemSet(robots, 6, seed=0, split="val", cache_dir=False)

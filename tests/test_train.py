@@ -1,0 +1,344 @@
+"""python -m ggik.train: smoke runs, the ablation multirun, resume, fine-tuning, launchers,
+W&B offline, DDP and bad input."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from lightning.pytorch.callbacks import Callback, ModelCheckpoint
+
+from ggik.train import TrainError, config_dir, format_summary, train, wandb_offline
+from ggik.training import GGIK, CheckpointError
+
+ARCHS = ["egnn", "sage", "gat", "gcn", "mpnn"]
+
+
+def _cfg(tmp: Path, *overrides):
+    with initialize_config_dir(str(config_dir()), version_base="1.3"):
+        return compose(
+            "train",
+            overrides=[
+                "experiment=smoke",
+                f"paths.output_dir={tmp}",
+                f"paths.cache_dir={tmp.parent / 'cache'}",
+                "trainer.enable_progress_bar=false",
+                *overrides,
+            ],
+        )
+
+
+def _env(tmp: Path) -> dict:
+    env = dict(os.environ)
+    env.pop("WANDB_API_KEY", None)
+    env.update(
+        GGIK_DATA_DIR=str(tmp / "data"),
+        HOME=str(tmp / "home"),  # no ~/.netrc, no wandb settings of the user
+        WANDB_BASE_URL="http://127.0.0.1:9",  # nothing listens there: no network
+        PYTHONWARNINGS="ignore",
+    )
+    env.pop("WANDB_MODE", None)
+    return env
+
+
+def _run(tmp: Path, *args, timeout=300, env=None) -> subprocess.CompletedProcess:
+    (tmp / "home").mkdir(exist_ok=True)
+    return subprocess.run(
+        [sys.executable, "-m", "ggik.train", *args],
+        cwd=tmp,  # any working directory works
+        env=env or _env(tmp),
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+class Recorder(Callback):
+    """Loss and a fingerprint of the data of every training step, by global step."""
+
+    def __init__(self, interrupt_at: int | None = None):
+        self.loss, self.data, self.first_step = {}, {}, None
+        self.interrupt_at = interrupt_at
+
+    def on_train_batch_start(self, trainer, pl_module, batch, batch_idx):
+        if self.first_step is None:
+            self.first_step = trainer.global_step
+        full, partial = batch
+        self.data[trainer.global_step] = (full.pos.sum().item(), partial.T_goal.sum().item())
+
+    def on_train_batch_end(self, trainer, pl_module, outputs, batch, batch_idx):
+        self.loss[trainer.global_step] = outputs["loss"].item()
+        if trainer.global_step == self.interrupt_at:
+            raise _Interrupted  # like a killed job: no end-of-run saving
+
+
+class _Interrupted(Exception):
+    pass
+
+
+# -- in-process runs -------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("smoke") / "run"
+    return train(_cfg(tmp))
+
+
+def test_smoke_run_writes_loadable_checkpoints(smoke_run):
+    r = smoke_run
+    assert r["global_step"] == 3
+    assert Path(r["last_ckpt"]).name == "last.ckpt" and Path(r["best_ckpt"]).is_file()
+    for key in ("val/pos_err_mm", "val/random_pos_err_mm", "val/rot_err_deg", "val/success"):
+        assert key in r["metrics"]
+    for key in ("train/loss", "train/recon", "train/kl", "train/elbo", "val/elbo", "val/kl"):
+        assert key in r["metrics"]
+    assert (Path(r["output_dir"]) / "csv" / "metrics.csv").is_file()
+    model = GGIK.load_from_checkpoint(r["last_ckpt"])
+    assert model.hparams.model["arch"] == "egnn"
+    assert model.hparams.data["robot_names"] == ["panda", "ur10"]
+    assert isinstance(model.hparams.model, dict)  # plain, no OmegaConf
+    ckpt = torch.load(r["last_ckpt"], weights_only=True)
+    for k, v in ckpt["state_dict"].items():
+        torch.testing.assert_close(model.state_dict()[k], v)
+    summary = format_summary(r)
+    assert "best-of-8 position error, median" in summary and "random" in summary
+
+
+def test_resume_continues_identically(tmp_path):
+    steps_per_epoch, epochs, cut = 4, 2, 5  # interrupted in the middle of the second epoch
+    over = [f"data.steps_per_epoch={steps_per_epoch}", f"trainer.max_epochs={epochs}"]
+    full = Recorder()
+    done = train(_cfg(tmp_path / "a", *over), callbacks=[full])
+    assert sorted(full.loss) == list(range(1, steps_per_epoch * epochs + 1))
+
+    periodic = ModelCheckpoint(
+        dirpath=tmp_path / "b" / "periodic",
+        filename="step{step}",
+        every_n_train_steps=cut,
+        save_top_k=-1,
+        auto_insert_metric_name=False,
+    )
+    with pytest.raises(_Interrupted):
+        train(_cfg(tmp_path / "b", *over), callbacks=[periodic, Recorder(interrupt_at=cut + 1)])
+    ckpt = tmp_path / "b" / "periodic" / f"step{cut}.ckpt"
+    assert ckpt.is_file()
+
+    resumed = Recorder()
+    again = train(_cfg(tmp_path / "c", *over, f"ckpt_path={ckpt}"), callbacks=[resumed])
+    assert resumed.first_step == cut
+    assert sorted(resumed.loss) == list(range(cut + 1, steps_per_epoch * epochs + 1))
+    for step in resumed.loss:
+        assert resumed.data[step - 1] == full.data[step - 1], f"data differs at step {step}"
+        assert resumed.loss[step] == pytest.approx(full.loss[step], rel=1e-6, abs=1e-6), step
+    assert again["global_step"] == done["global_step"]
+    for key in ("val/pos_err_mm", "val/loss"):
+        assert again["metrics"][key] == pytest.approx(done["metrics"][key], rel=1e-5)
+
+
+def test_fine_tune_from_another_robot_list(tmp_path, smoke_run):
+    seen = {}
+
+    class Snapshot(Callback):
+        def on_train_start(self, trainer, pl_module):
+            seen.update({k: v.clone() for k, v in pl_module.state_dict().items()})
+
+    r = train(
+        _cfg(tmp_path / "ft", f"init_from={smoke_run['last_ckpt']}", "data.robots=[kuka]"),
+        callbacks=[Snapshot()],
+    )
+    source = torch.load(smoke_run["last_ckpt"], weights_only=True)["state_dict"]
+    for k, v in source.items():
+        torch.testing.assert_close(seen[k], v)
+    assert r["global_step"] == 3  # a new run: its own step count, optimizer and schedule
+    assert GGIK.load_from_checkpoint(r["last_ckpt"]).hparams.data["robot_names"] == ["kuka"]
+
+
+def test_bad_checkpoints_and_models(tmp_path, smoke_run):
+    with pytest.raises(CheckpointError, match="checkpoint not found: .*nope.ckpt"):
+        train(_cfg(tmp_path / "a", f"ckpt_path={tmp_path / 'nope.ckpt'}"))
+    bad = tmp_path / "bad.ckpt"
+    bad.write_bytes(b"\x00garbage")
+    with pytest.raises(CheckpointError, match="corrupt"):
+        train(_cfg(tmp_path / "b", f"ckpt_path={bad}"))
+    with pytest.raises(CheckpointError, match="corrupt"):
+        GGIK.load_from_checkpoint(bad)
+    with pytest.raises(CheckpointError, match="not found"):
+        GGIK.load_from_checkpoint(tmp_path / "missing.ckpt")
+    with pytest.raises(TrainError, match="arch='egnn'.*arch='sage'"):
+        train(_cfg(tmp_path / "c", "arch=sage", f"init_from={smoke_run['last_ckpt']}"))
+    with pytest.raises(TrainError, match="arch='egnn'.*arch='gcn'"):
+        train(_cfg(tmp_path / "d", "arch=gcn", f"ckpt_path={smoke_run['last_ckpt']}"))
+    with pytest.raises(TrainError, match="hidden_channels: 8 .checkpoint. vs 16"):
+        train(
+            _cfg(tmp_path / "e", "model.hidden_channels=16", f"init_from={smoke_run['last_ckpt']}")
+        )
+    with pytest.raises(TrainError, match="not both"):
+        last = smoke_run["last_ckpt"]
+        train(_cfg(tmp_path / "f", f"init_from={last}", f"ckpt_path={last}"))
+
+
+def test_bad_config_values(tmp_path):
+    from ggik.robots import RobotError
+
+    with pytest.raises(RobotError, match="unknown robot 'r2d2'.*kuka, lwa4d, lwa4p, panda, ur10"):
+        train(_cfg(tmp_path / "a", "data.robots=[panda,r2d2]"))
+    with pytest.raises(TrainError, match="mixture"):
+        train(_cfg(tmp_path / "b", "data.mixture=zipf"))
+    with pytest.raises(TrainError, match="model"):
+        train(_cfg(tmp_path / "c", "model.arch=transformer"))
+    with pytest.raises(ValueError, match="optim.optimizer.name='lion'"):
+        train(_cfg(tmp_path / "d", "optim.optimizer.name=lion"))
+
+
+def test_wandb_offline_decision(monkeypatch, tmp_path):
+    monkeypatch.setenv("HOME", str(tmp_path))
+    monkeypatch.delenv("WANDB_API_KEY", raising=False)
+    monkeypatch.delenv("WANDB_MODE", raising=False)
+    monkeypatch.delenv("NETRC", raising=False)
+    assert wandb_offline(None) is True  # not logged in
+    monkeypatch.setenv("WANDB_API_KEY", "x" * 40)
+    monkeypatch.setenv("WANDB_BASE_URL", "http://127.0.0.1:9")
+    assert wandb_offline(None) is True  # logged in, server unreachable (answers within 3 s)
+    assert wandb_offline(False) is False  # explicit choice
+    monkeypatch.setenv("WANDB_MODE", "offline")
+    assert wandb_offline(False) is True  # the environment wins
+
+
+# -- command line ----------------------------------------------------------------------------------
+
+
+def _load_all(paths):
+    for path in paths:
+        model = GGIK.load_from_checkpoint(path)
+        yield model.hparams.model["arch"], model
+
+
+def test_ablation_multirun_of_all_archs(tmp_path):
+    sweep = tmp_path / "multirun"
+    p = _run(
+        tmp_path,
+        "-m",
+        f"arch={','.join(ARCHS)}",
+        "experiment=smoke",
+        f"hydra.sweep.dir={sweep}",
+        "trainer.enable_progress_bar=false",
+    )
+    assert p.returncode == 0, p.stderr[-3000:]
+    for num, arch in enumerate(ARCHS):
+        ckpt = sweep / f"{num}-{arch}" / "checkpoints" / "last.ckpt"
+        assert ckpt.is_file(), sorted(str(x) for x in sweep.rglob("*.ckpt"))
+        loaded, model = next(_load_all([ckpt]))
+        assert loaded == arch
+        full = torch.load(ckpt, weights_only=True)
+        assert full["global_step"] == 3
+    assert p.stdout.count("ggik.train finished") == len(ARCHS)
+
+
+def test_local_launcher_two_parallel_jobs(tmp_path):
+    sweep = tmp_path / "multirun"
+    p = _run(
+        tmp_path,
+        "-m",
+        "hydra/launcher=local",
+        "experiment=smoke",
+        "seed=0,1",
+        f"hydra.sweep.dir={sweep}",
+        "hydra.sweep.subdir=${hydra.job.num}",
+        "trainer.enable_progress_bar=false",
+    )
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert "Joblib" in p.stdout + p.stderr
+    weights = []
+    for num in (0, 1):
+        ckpt = torch.load(sweep / str(num) / "checkpoints" / "last.ckpt", weights_only=True)
+        assert ckpt["hyper_parameters"]["seed"] == num
+        weights.append(next(iter(ckpt["state_dict"].values())))
+    assert not torch.equal(*weights)  # two different jobs, not one run twice
+
+
+def test_wandb_without_network_runs_offline(tmp_path):
+    env = _env(tmp_path)
+    env["WANDB_API_KEY"] = "0" * 40  # "logged in", but the server cannot be reached
+    run_dir = tmp_path / "run"
+    # logger=wandb after experiment=smoke (which selects the csv logger)
+    p = _run(
+        tmp_path,
+        "experiment=smoke",
+        "logger=wandb",
+        f"hydra.run.dir={run_dir}",
+        "trainer.enable_progress_bar=false",
+        env=env,
+        timeout=240,
+    )
+    assert p.returncode == 0, p.stderr[-3000:]
+    offline = list((run_dir / "wandb").glob("offline-run-*"))
+    assert offline, sorted(str(x) for x in run_dir.rglob("*"))[:50]
+    assert (run_dir / "checkpoints" / "last.ckpt").is_file()
+
+
+def test_cli_bad_input_gives_one_clear_message(tmp_path):
+    p = _run(tmp_path, "experiment=smoke", "data.robots=[panda,r2d2]", timeout=120)
+    assert p.returncode == 2
+    assert "ggik.train: error: data.robots: unknown robot 'r2d2'" in p.stderr
+    assert "kuka, lwa4d, lwa4p, panda, ur10" in p.stderr
+    assert "Traceback" not in p.stderr
+    # unknown arch and missing or corrupt checkpoints: test_configs.py and
+    # test_bad_checkpoints_and_models check the same messages without another process start
+
+
+def test_ddp_two_cpu_processes(tmp_path):
+    run_dir = tmp_path / "ddp"
+    p = _run(
+        tmp_path,
+        "experiment=smoke",
+        "trainer=ddp",
+        "trainer.accelerator=cpu",
+        "trainer.devices=2",
+        f"hydra.run.dir={run_dir}",
+        "trainer.enable_progress_bar=false",
+        timeout=300,
+    )
+    assert p.returncode == 0, p.stderr[-3000:]
+    ckpt = torch.load(run_dir / "checkpoints" / "last.ckpt", weights_only=True)
+    assert ckpt["global_step"] == 3
+    assert (
+        "world_size: 2" in p.stdout + p.stderr or "distributed_backend=gloo" in p.stdout + p.stderr
+    )
+    model = GGIK.load_from_checkpoint(run_dir / "checkpoints" / "last.ckpt")
+    assert model.hparams.model["arch"] == "egnn"
+    assert p.stdout.count("ggik.train finished") == 1  # the summary comes from rank 0 only
+
+
+@pytest.mark.slow
+def test_non_editable_install_finds_its_configs(tmp_path):
+    """`pip install .` (a real wheel, not the editable checkout) still runs from anywhere."""
+    repo = Path(__file__).resolve().parents[1]
+    wheels, site = tmp_path / "wheels", tmp_path / "site"
+    pip = [sys.executable, "-m", "pip", "-q"]
+    subprocess.run(
+        [*pip, "wheel", "--no-build-isolation", "--no-deps", "-w", str(wheels), str(repo)],
+        check=True,
+        timeout=300,
+    )
+    wheel = next(wheels.glob("ggik-*.whl"))
+    subprocess.run([*pip, "install", "--no-deps", "--target", str(site), str(wheel)], check=True)
+    env = _env(tmp_path)
+    env["PYTHONPATH"] = str(site)
+    where = subprocess.run(
+        [sys.executable, "-c", "import ggik.train as t; print(t.__file__); print(t.config_dir())"],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.split()
+    assert where[0].startswith(str(site)) and where[1] == str(site / "ggik" / "conf")
+    p = _run(tmp_path, "experiment=smoke", f"hydra.run.dir={tmp_path / 'run'}", env=env)
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert (tmp_path / "run" / "checkpoints" / "last.ckpt").is_file()
