@@ -61,7 +61,17 @@ def test_geometric_jacobian_matches_autograd(robots, name):
         torch.testing.assert_close(J[3:], omega, atol=1e-12, rtol=0)
 
 
-def test_random_restarts_solve_random_reachable_goals(robots):
+@pytest.fixture
+def one_thread():
+    # 6,400 tiny 7-vectors per step: on a shared, oversubscribed CPU, intra-op threads spend
+    # more time waiting for each other than computing (measured 36 s vs 1 s here).
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+def test_random_restarts_solve_random_reachable_goals(robots, one_thread):
     """≥ 99.5 % of random reachable goals solved within 1 mm / 0.1° from random starts."""
     solved, total = 0, 0
     for i, name in enumerate(ROBOTS):

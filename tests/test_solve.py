@@ -368,3 +368,5 @@ def test_solver_runs_on_the_models_cuda_device(tiny_ckpt, panda, goals):
     pos, rot = pose_errors(panda.fk(sol.q.cpu()), goals[:, None])
     torch.testing.assert_close(sol.position_error.cpu(), pos, atol=1e-9, rtol=1e-6)
     assert bool(sol.within_limits.all())
+    with pytest.raises(ValueError, match="generator is on cpu"):
+        solver.solve(panda, goals, generator=torch.Generator())

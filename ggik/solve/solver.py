@@ -214,6 +214,11 @@ class IKSolver:
             raise ValueError(f"num_samples must be a positive integer, got {num_samples!r}")
         if k is not None and not (isinstance(k, int) and 1 <= k <= num_samples):
             raise ValueError(f"k must be None or an integer in 1..{num_samples}, got {k!r}")
+        if generator is not None and torch.device(generator.device) != self.device:
+            raise ValueError(
+                f"generator is on {generator.device}, but the model runs on {self.device}: "
+                f"use torch.Generator(device={str(self.device)!r})"
+            )
         T_goal, _ = check_goals(T_goal)
         out_dtype = torch.float64 if T_goal.dtype == torch.float64 else torch.float32
         robot = self._robot_on_device(robot)
