@@ -227,6 +227,7 @@ def tiny_ckpt(tmp_path_factory):
 def test_real_model_batch_equals_single(tiny_ckpt, panda, goals):
     solver = IKSolver.from_checkpoint(tiny_ckpt)
     assert solver.device == torch.device("cpu")
+    assert solver.to("cpu") is solver and solver.dtype == torch.float32
     batched = solver.solve(panda, goals, num_samples=6, generator=torch.Generator().manual_seed(3))
     for b in range(goals.shape[0]):
         single = solver.solve(

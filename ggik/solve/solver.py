@@ -102,6 +102,11 @@ class IKSolver:
             )
         return cls.from_checkpoint(path, map_location)
 
+    def to(self, device) -> IKSolver:
+        """Move the model (and with it the solving) to ``device``; returns ``self``."""
+        self.model.to(device)
+        return self
+
     @property
     def device(self) -> torch.device:
         p = next(self.cvae.parameters(), None)
