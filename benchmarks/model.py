@@ -11,11 +11,13 @@ Per size, on Panda (7 joints, N = 18 nodes, E = 306 edges per graph):
   original's figures include);
 * achieved GFLOP/s: matmul FLOPs counted by ``torch.utils.flop_counter.FlopCounterMode`` (the
   elementwise work is not counted, so this is a lower bound) over the median wall time, next to
-  the machine's fp32 matmul rate measured here with a 2048 x 2048 ``torch.mm``.
+  the machine's fp32 matmul rate ("peak") measured just before with a 2048 x 2048 ``torch.mm``;
+* "cpu ms": the process CPU time of a training step; on an idle machine it is about
+  threads x wall time, and much less when other processes share the cores.
 
 Times are medians of repeated runs in this process. The original implementation's figures are
-DESIGN.md section 12's (same kind of 2-core CPU, 2 threads, the same malloc settings). On a
-shared CPU compare the rows of one run.
+DESIGN.md section 12's (same kind of 2-core CPU, 2 threads, the same malloc settings), for the
+paper size ("orig. paper" column). On a shared CPU compare the rows of one run.
 """
 
 from __future__ import annotations
@@ -27,33 +29,35 @@ import resource
 import statistics
 import time
 
-# keep large buffers mapped between steps (see ggik._numerics.tune_malloc); before torch loads
-os.environ.setdefault("MALLOC_MMAP_THRESHOLD_", "1073741824")
-os.environ.setdefault("MALLOC_TRIM_THRESHOLD_", "1073741824")
+import torch
+import torch_geometric
+from torch.utils.flop_counter import FlopCounterMode
 
-import torch  # noqa: E402
-import torch_geometric  # noqa: E402
-from torch.utils.flop_counter import FlopCounterMode  # noqa: E402
-
-import ggik  # noqa: E402
-from ggik.graph import joints_from_points, partial_graph, problem_graphs  # noqa: E402
-from ggik.metrics import pose_errors  # noqa: E402
-from ggik.models import CVAE, PAPER_CONFIG  # noqa: E402
+import ggik
+from ggik._numerics import tune_malloc
+from ggik.graph import joints_from_points, partial_graph, problem_graphs
+from ggik.metrics import pose_errors
+from ggik.models import CVAE, PAPER_CONFIG
 
 SIZES = {"default": {}, "paper": PAPER_CONFIG}
 # DESIGN.md section 12: the original GGIK code, paper size, Panda, 2-core CPU, 2 threads
 ORIGINAL = {"train_s": 3.25, "one_goal_s": 0.057, "hundred_goals_s": 9.0}
 
 
-def median_time(fn, repeats: int, warmup: int = 1) -> float:
+def median_time(fn, repeats: int, warmup: int = 1, cpu: bool = False):
+    """Median wall time of fn (and, with ``cpu``, the median process CPU time: on an idle
+    machine about threads x wall; far below that when other processes hold the cores)."""
     for _ in range(warmup):
         fn()
-    times = []
+    walls, cpus = [], []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+        walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+    if cpu:
+        return statistics.median(walls), statistics.median(cpus)
+    return statistics.median(walls)
 
 
 def count_flops(fn) -> int:
@@ -84,7 +88,8 @@ def bench(size: str, robot, steps: int, seed: int) -> dict:
         optim.step()
 
     model.train()
-    train_s = median_time(train_step, steps, warmup=2)
+    peak = matmul_peak()  # measured next to each size: the load on a shared CPU drifts
+    train_s, train_cpu_s = median_time(train_step, steps, warmup=2, cpu=True)
     train_flops = count_flops(forward_backward)
 
     model.eval()
@@ -100,20 +105,29 @@ def bench(size: str, robot, steps: int, seed: int) -> dict:
         return pose_errors(robot.fk(q), T_goal[:, None])
 
     with torch.inference_mode():
-        one_s = median_time(lambda: model.sample(one, 32, generator=gen), 4 * steps, warmup=3)
+        one_s, one_cpu_s = median_time(
+            lambda: model.sample(one, 32, generator=gen), 4 * steps, warmup=3, cpu=True
+        )
         one_e2e_s = median_time(lambda: end_to_end(goals[:1]), 4 * steps, warmup=2)
-        hundred_s = median_time(lambda: model.sample(hundred, 32, generator=gen), steps)
-        hundred_e2e_s = median_time(lambda: end_to_end(goals), steps)
+        reps = max(1, steps // 2)
+        hundred_s, hundred_cpu_s = median_time(
+            lambda: model.sample(hundred, 32, generator=gen), reps, cpu=True
+        )
+        hundred_e2e_s = median_time(lambda: end_to_end(goals), reps)
         one_flops = count_flops(lambda: model.sample(one, 32, generator=gen))
         hundred_flops = count_flops(lambda: model.sample(hundred, 32, generator=gen))
     return {
         "params": sum(p.numel() for p in model.parameters()),
+        "peak": peak,
         "train_s": train_s,
+        "train_cpu_s": train_cpu_s,
         "train_gflops": train_flops / 1e9,
         "one_s": one_s,
+        "one_cpu_s": one_cpu_s,
         "one_e2e_s": one_e2e_s,
         "one_gflops": one_flops / 1e9,
         "hundred_s": hundred_s,
+        "hundred_cpu_s": hundred_cpu_s,
         "hundred_e2e_s": hundred_e2e_s,
         "hundred_gflops": hundred_flops / 1e9,
         "maxrss_gib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20,
@@ -129,58 +143,85 @@ def main() -> None:
     args = parser.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
+    # glibc reads MALLOC_*_ at start-up only, so the settings come from the environment or
+    # from mallopt here; DESIGN.md section 12's figures were taken with them.
+    env = bool(os.environ.get("MALLOC_MMAP_THRESHOLD_") or os.environ.get("MALLOC_TRIM_THRESHOLD_"))
+    malloc = "environment" if env else ("mallopt" if tune_malloc() else "glibc defaults")
 
     robot = ggik.load_robot("panda")
-    peak = matmul_peak()
     print(
         f"# ggik benchmarks/model.py | {platform.processor() or platform.machine()} | "
         f"device cpu | torch {torch.__version__} | torch_geometric {torch_geometric.__version__} "
         f"| threads {torch.get_num_threads()} | seed {args.seed} | steps {args.steps}"
     )
-    print(f"# measured fp32 matmul peak (2048^3 torch.mm): {peak:.1f} GFLOP/s")
-    print("# EGNN CVAE, Panda; train: batch 128; sample: 32 samples; e2e adds graphs, joints, FK")
-    cols = (
-        f"{'size':<8} {'params':>9} {'train ms':>9} {'graphs/s':>9} {'GFLOP/s':>8} {'/peak':>6}"
-        f" {'1x32 ms':>8} {'e2e ms':>7} {'100x32 ms':>10} {'e2e ms':>7} {'GFLOP/s':>8}"
-        f" {'maxrss GiB':>10}"
-    )
-    print(cols)
-    results = {}
-    for size in args.sizes:
-        r = results[size] = bench(size, robot, args.steps, args.seed)
-        train_rate = r["train_gflops"] / r["train_s"]
-        infer_rate = r["hundred_gflops"] / r["hundred_s"]
-        print(
-            f"{size:<8} {r['params']:>9,} {1e3 * r['train_s']:>9.1f} {128 / r['train_s']:>9.0f}"
-            f" {train_rate:>8.1f} {train_rate / peak:>6.2f} {1e3 * r['one_s']:>8.1f}"
-            f" {1e3 * r['one_e2e_s']:>7.1f} {1e3 * r['hundred_s']:>10.0f}"
-            f" {1e3 * r['hundred_e2e_s']:>7.0f} {infer_rate:>8.1f} {r['maxrss_gib']:>10.2f}"
-        )
     print(
-        "# FLOPs (matmul only): "
-        + ", ".join(
-            f"{s}: train step {r['train_gflops']:.1f} GFLOP, 1x32 {r['one_gflops']:.2f} GFLOP, "
-            f"100x32 {r['hundred_gflops']:.1f} GFLOP"
-            for s, r in results.items()
-        )
+        f"# load average before the run: {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs | "
+        f"malloc thresholds: {malloc}"
     )
+    print("# EGNN CVAE on Panda. train: batch 128; sample: 32 samples; e2e adds graph building,")
+    print("# joint recovery, FK and pose errors; cpu = process CPU time (~threads x wall if idle)")
+    results = {size: bench(size, robot, args.steps, args.seed) for size in args.sizes}
+
+    def rate(r, flops, secs):
+        return r[flops] / r[secs]
+
+    rows = [
+        ("parameters", lambda r: f"{r['params']:,}", None),
+        ("train step, wall ms", lambda r: f"{1e3 * r['train_s']:.0f}", ORIGINAL["train_s"] * 1e3),
+        ("train step, cpu ms", lambda r: f"{1e3 * r['train_cpu_s']:.0f}", None),
+        ("graphs/s", lambda r: f"{128 / r['train_s']:.0f}", 128 / ORIGINAL["train_s"]),
+        ("train GFLOP (matmul)", lambda r: f"{r['train_gflops']:.1f}", None),
+        ("train GFLOP/s", lambda r: f"{rate(r, 'train_gflops', 'train_s'):.1f}", None),
+        ("fp32 matmul peak GFLOP/s", lambda r: f"{r['peak']:.1f}", None),
+        (
+            "train rate / peak",
+            lambda r: f"{rate(r, 'train_gflops', 'train_s') / r['peak']:.2f}",
+            None,
+        ),
+        ("1 x 32 sample, wall ms", lambda r: f"{1e3 * r['one_s']:.1f}", None),
+        ("1 x 32 sample, cpu ms", lambda r: f"{1e3 * r['one_cpu_s']:.1f}", None),
+        (
+            "1 x 32 e2e, wall ms",
+            lambda r: f"{1e3 * r['one_e2e_s']:.1f}",
+            ORIGINAL["one_goal_s"] * 1e3,
+        ),
+        ("100 x 32 sample, wall ms", lambda r: f"{1e3 * r['hundred_s']:.0f}", None),
+        ("100 x 32 sample, cpu ms", lambda r: f"{1e3 * r['hundred_cpu_s']:.0f}", None),
+        (
+            "100 x 32 e2e, wall ms",
+            lambda r: f"{1e3 * r['hundred_e2e_s']:.0f}",
+            ORIGINAL["hundred_goals_s"] * 1e3,
+        ),
+        ("sample GFLOP/s", lambda r: f"{rate(r, 'hundred_gflops', 'hundred_s'):.1f}", None),
+        ("max RSS so far, GiB", lambda r: f"{r['maxrss_gib']:.2f}", None),
+    ]
+    header = f"{'':<26}" + "".join(f"{s:>12}" for s in results) + f"{'orig. paper':>12}"
+    print(header)
+    for label, fmt, original in rows:
+        line = f"{label:<26}" + "".join(f"{fmt(r):>12}" for r in results.values())
+        line += f"{original:>12.0f}" if original is not None else f"{'':>12}"
+        print(line)
     if "paper" in results:
         r = results["paper"]
-        print("# paper size vs the original implementation (DESIGN.md section 12, Panda):")
+        print("# paper size vs the original (DESIGN.md section 12, same size, Panda; wall times):")
         for label, ours, theirs in (
             ("training step, batch 128", r["train_s"], ORIGINAL["train_s"]),
-            ("32 samples, 1 goal, end to end", r["one_e2e_s"], ORIGINAL["one_goal_s"]),
-            ("32 samples x 100 goals, end to end", r["hundred_e2e_s"], ORIGINAL["hundred_goals_s"]),
+            ("32 samples x 1 goal, e2e", r["one_e2e_s"], ORIGINAL["one_goal_s"]),
+            ("32 samples x 100 goals, e2e", r["hundred_e2e_s"], ORIGINAL["hundred_goals_s"]),
         ):
-            print(
-                f"#   {label:<36} ours {ours * 1e3:9.1f} ms  original {theirs * 1e3:8.0f} ms"
-                f"  -> {theirs / ours:5.1f}x faster"
-            )
+            print(f"#   {label:<28} {theirs / ours:5.2f}x the original's speed")
     if "default" in results:
-        ok = results["default"]["one_s"] < 0.050
+        met = results["default"]["one_s"] < 0.050
         print(
-            f"# target 32 samples for 1 goal < 50 ms at default size: {'met' if ok else 'MISSED'}"
+            f"# target: 32 samples for 1 goal < 50 ms at default size: {'met' if met else 'MISSED'}"
         )
+        r = results["default"]
+        met = rate(r, "train_gflops", "train_s") >= r["peak"] / 3
+        print(f"# target: train rate >= peak / 3 at default size: {'met' if met else 'MISSED'}")
+    if "paper" in results:
+        r = results["paper"]
+        met = rate(r, "train_gflops", "train_s") >= r["peak"] / 3
+        print(f"# target: train rate >= peak / 3 at paper size: {'met' if met else 'MISSED'}")
 
 
 if __name__ == "__main__":

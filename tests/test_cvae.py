@@ -263,7 +263,8 @@ def test_sample_in_chunks_equals_one_pass(monkeypatch):
     model = small_cvae()
     _, partial, _, _ = toy()
     one_pass = model.sample(partial, 6, generator=gen(5))
-    monkeypatch.setattr(cvae_module, "_DECODE_EDGE_BUDGET", 2 * partial.edge_index.size(1))
+    budget = 2 * partial.edge_index.size(1) * model.hidden_channels  # two replicas per pass
+    monkeypatch.setitem(cvae_module._DECODE_BUFFER_ELEMENTS, "cpu", budget)
     chunked = model.sample(partial, 6, generator=gen(5))
     assert_close(chunked, one_pass, rtol=1e-12, atol=1e-12)
 

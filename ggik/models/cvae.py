@@ -27,10 +27,13 @@ PAPER_CONFIG: dict = {
     "num_components": 16,
 }
 
-# Sampling decodes all replicas in one pass up to this many edges, then in chunks of whole
-# replicas (identical results: replicas never exchange messages). It caps the peak memory of
-# e.g. 100 goals x 32 samples at paper width (~1M edges) at ~0.25 GB per (E, F) buffer.
-_DECODE_EDGE_BUDGET = 1 << 19
+# Sampling decodes the replicas in as few passes as fit this many elements per (edges, hidden)
+# buffer, in chunks of whole replicas (identical results: replicas never exchange messages).
+# On CPU 2M floats (8 MB) keeps every buffer below glibc's largest mmap threshold (32 MB), so
+# no pass page-faults fresh memory: 100 goals x 32 samples run 2-2.5x faster than in one pass
+# unless the malloc settings of ggik._numerics.tune_malloc are active (then it is a wash).
+_DECODE_BUFFER_ELEMENTS = {"cpu": 1 << 21}
+_DECODE_BUFFER_ELEMENTS_OTHER = 1 << 26  # accelerators: fewer, larger launches
 
 
 class _Graph:
@@ -374,7 +377,8 @@ class CVAE(nn.Module):
         z = mu.gather(1, idx) + sigma.gather(1, idx) * eps  # (N, S, L)
         z = z.transpose(0, 1)  # (S, N, L)
 
-        per_pass = max(1, _DECODE_EDGE_BUDGET // max(1, g.edge_index.size(1)))
+        budget = _DECODE_BUFFER_ELEMENTS.get(g.pos.device.type, _DECODE_BUFFER_ELEMENTS_OTHER)
+        per_pass = max(1, budget // max(1, g.edge_index.size(1) * self.hidden_channels))
         out = []
         for chunk in z.split(per_pass):
             out.append(self._decode(chunk.reshape(-1, L), g, replicas=chunk.size(0)))
