@@ -87,7 +87,7 @@ class _Interrupted(Exception):
 @pytest.fixture(scope="module")
 def smoke_run(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("smoke") / "run"
-    return train(_cfg(tmp))
+    return train(_cfg(tmp, "test=true"))
 
 
 def test_smoke_run_writes_loadable_checkpoints(smoke_run):
@@ -106,6 +106,7 @@ def test_smoke_run_writes_loadable_checkpoints(smoke_run):
     ckpt = torch.load(r["last_ckpt"], weights_only=True)
     for k, v in ckpt["state_dict"].items():
         torch.testing.assert_close(model.state_dict()[k], v)
+    assert r["test_metrics"]["test/pos_err_mm"] > 0  # test=true evaluates the best checkpoint
     summary = format_summary(r)
     assert "best-of-8 position error, median" in summary and "random" in summary
 
@@ -141,22 +142,29 @@ def test_resume_continues_identically(tmp_path):
         assert again["metrics"][key] == pytest.approx(done["metrics"][key], rel=1e-5)
 
 
-def test_fine_tune_from_another_robot_list(tmp_path, smoke_run):
+def test_fine_tune_from_another_robot_list(tmp_path, smoke_run, erd_robots):
     seen = {}
+    urdf = erd_robots / "ur_description" / "urdf" / "ur5_robot.urdf"  # a robot from a URDF file
 
     class Snapshot(Callback):
         def on_train_start(self, trainer, pl_module):
             seen.update({k: v.clone() for k, v in pl_module.state_dict().items()})
 
     r = train(
-        _cfg(tmp_path / "ft", f"init_from={smoke_run['last_ckpt']}", "data.robots=[kuka]"),
+        _cfg(
+            tmp_path / "ft",
+            f"init_from={smoke_run['last_ckpt']}",
+            f"data.robots=[kuka,{{path:'{urdf}',base_link:base_link,ee_link:tool0}}]",
+        ),
         callbacks=[Snapshot()],
     )
     source = torch.load(smoke_run["last_ckpt"], weights_only=True)["state_dict"]
     for k, v in source.items():
         torch.testing.assert_close(seen[k], v)
     assert r["global_step"] == 3  # a new run: its own step count, optimizer and schedule
-    assert GGIK.load_from_checkpoint(r["last_ckpt"]).hparams.data["robot_names"] == ["kuka"]
+    data = GGIK.load_from_checkpoint(r["last_ckpt"]).hparams.data
+    assert data["robot_names"] == ["kuka", "ur5"]
+    assert data["robots"][1] == {"path": str(urdf), "base_link": "base_link", "ee_link": "tool0"}
 
 
 def test_bad_checkpoints_and_models(tmp_path, smoke_run):

@@ -199,7 +199,9 @@ class GGIK(pl.LightningModule):
         from ..graph import joints_from_points
 
         B = T_goal.shape[0]
-        pos = self.cvae.sample(partial, num_samples, generator=generator)  # (S, B*N, 3)
+        # decode in float32 even under mixed precision: millimetres matter here
+        with torch.autocast(device_type=self.device.type, enabled=False):
+            pos = self.cvae.sample(partial, num_samples, generator=generator)  # (S, B*N, 3)
         pos = pos.reshape(num_samples, B, -1, 3).transpose(0, 1).double()  # (B, S, N, 3)
         T_goal = T_goal.to(device=pos.device, dtype=torch.float64)
         robot = robot.to(pos.device)
