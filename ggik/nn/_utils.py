@@ -50,6 +50,16 @@ def check_float(name: str, value, low: float, high: float, high_open: bool = Fal
     return float(value)
 
 
+def check_edge_attr(layer: nn.Module, edge_attr: Tensor | None) -> None:
+    """A layer built with ``edge_channels`` > 0 needs ``edge_attr``, one built without must not
+    get it (it would be silently ignored)."""
+    if (edge_attr is None) != (layer.edge_channels == 0):
+        raise ValueError(
+            f"{layer.__class__.__name__} was built with edge_channels={layer.edge_channels} "
+            f"but edge_attr is {'missing' if edge_attr is None else 'given'}"
+        )
+
+
 def uniform_(tensor: Tensor | None, fan_in: int) -> None:
     """torch.nn.Linear's default init, U(-1/sqrt(fan_in), 1/sqrt(fan_in)), for the pieces of a
     linear map that is stored split (so it starts like the unsplit layer would)."""

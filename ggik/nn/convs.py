@@ -5,7 +5,14 @@ from __future__ import annotations
 from torch import Tensor, nn
 from torch_geometric.nn import GATConv, GCNConv, SAGEConv
 
-from ._utils import check_bool, check_choice, check_float, check_positive_int, resolve_act
+from ._utils import (
+    check_bool,
+    check_choice,
+    check_edge_attr,
+    check_float,
+    check_positive_int,
+    resolve_act,
+)
 from .registry import GNNLayer, register_layer
 
 __all__ = ["SAGELayer", "GATLayer", "GCNLayer"]
@@ -262,9 +269,5 @@ class GATLayer(_ConvBlock):
         self.reset_parameters()
 
     def _conv(self, x: Tensor, edge_index: Tensor, edge_attr: Tensor | None) -> Tensor:
-        if (edge_attr is None) != (self.edge_channels == 0):
-            raise ValueError(
-                f"GATLayer was built with edge_channels={self.edge_channels} "
-                f"but edge_attr is {'missing' if edge_attr is None else 'given'}"
-            )
+        check_edge_attr(self, edge_attr)
         return self.conv(x, edge_index, edge_attr)

@@ -10,6 +10,7 @@ from ._utils import (
     PairMLP,
     check_bool,
     check_choice,
+    check_edge_attr,
     check_float,
     check_positive_int,
     resolve_act,
@@ -141,11 +142,7 @@ class EGNNLayer(MessagePassing, GNNLayer):
         edge_attr: Tensor | None = None,
         batch: Tensor | None = None,
     ) -> tuple[Tensor, Tensor]:
-        if (edge_attr is None) != (self.edge_channels == 0):
-            raise ValueError(
-                f"{self.__class__.__name__} was built with edge_channels={self.edge_channels} "
-                f"but edge_attr is {'missing' if edge_attr is None else 'given'}"
-            )
+        check_edge_attr(self, edge_attr)
         x = self.layer_norm(h) if self.layer_norm is not None else h
         part_src, part_dst = self.edge_mlp.node_parts(x)
         return self.propagate(
