@@ -6,7 +6,7 @@ defaults:
   - model: default
   - arch: egnn          # after model: sets model.arch and model.layer_options
   - data: default
-  - optim: adamw
+  - optim: adamw_cosine
   - trainer: default
   - logger: default
   - callbacks: default

@@ -52,7 +52,10 @@ def test_every_option_composes_and_instantiates(group, option, tmp_path):
     plain = OmegaConf.to_container(cfg, resolve=True)
     assert plain["model"]["arch"] in _options("arch")
     # the model and data parts are plain dicts that build without Hydra
-    module = GGIK(model=plain["model"], optim=plain["optim"], val=plain["val"])
+    optim = plain["optim"]
+    if optim["scheduler"].get("T_max", 0) is None:
+        optim["scheduler"]["T_max"] = 10  # null: the run's length, known once a Trainer runs
+    module = GGIK(model=plain["model"], optim=optim, val=plain["val"])
     assert module.hparams.model["arch"] == plain["model"]["arch"]
     opt = module.configure_optimizers()
     assert opt is not None

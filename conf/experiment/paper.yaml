@@ -5,6 +5,7 @@ defaults:
   - override /model: paper
   - override /data: paper
   - override /trainer: gpu
+  - override /optim: adamw_step
 optim:
   optimizer:
     lr: 3.0e-4

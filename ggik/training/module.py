@@ -81,7 +81,8 @@ class GGIK(pl.LightningModule):
     Args:
         model: keyword arguments of ``CVAE`` (``arch``, ``hidden_channels``, ...).
         optim: ``{"optimizer": {"name": adamw|adam|sgd, **kwargs}, "scheduler": {"name":
-            step|cosine|exponential|none, "interval": epoch|step, **kwargs}}``.
+            step|cosine|exponential|none, "interval": epoch|step, **kwargs}}``; the kwargs are
+            the torch class's; cosine with ``T_max=None`` anneals over the whole run.
         data: description of the training data (robot list, seed; informational).
         val: ``num_samples``, ``pos_tol_mm``, ``rot_tol_deg``, ``seed``.
         seed: seeds the Monte Carlo noise of the loss, per (rank, batch index), so a resumed
@@ -173,6 +174,9 @@ class GGIK(pl.LightningModule):
             )
         if interval not in ("epoch", "step"):
             raise ValueError(f"optim.scheduler.interval must be epoch or step, not {interval!r}")
+        if sched_name == "cosine" and sched_cfg.get("T_max") is None:
+            # anneal over the whole run: the trainer knows its length
+            sched_cfg["T_max"] = max(1, self._run_length(interval))
         try:
             scheduler = _SCHEDULERS[sched_name](optimizer, **sched_cfg)
         except TypeError as err:
@@ -181,6 +185,16 @@ class GGIK(pl.LightningModule):
             "optimizer": optimizer,
             "lr_scheduler": {"scheduler": scheduler, "interval": interval, "frequency": 1},
         }
+
+    def _run_length(self, interval: str) -> int:
+        trainer = self._trainer
+        if trainer is None:
+            raise ValueError("optim.scheduler.T_max=null needs a Trainer (or give T_max)")
+        if interval == "step":
+            return int(trainer.estimated_stepping_batches)
+        if trainer.max_epochs is None or trainer.max_epochs < 0:
+            raise ValueError("optim.scheduler.T_max=null with interval=epoch needs max_epochs")
+        return int(trainer.max_epochs)
 
     # -- evaluation -------------------------------------------------------------------------
 

@@ -1,4 +1,4 @@
-# AdamW with a step schedule (the paper: lr 3e-4, halved every 60 epochs). Plain dicts, read by
+# AdamW with a step schedule: the paper's lr 3e-4, halved every 60 epochs. Plain dicts, read by
 # ggik.training.GGIK: optimizer.name in {adamw, adam, sgd}, scheduler.name in
 # {step, cosine, exponential, none}; the other keys are the torch class's arguments.
 optimizer:
