@@ -1,6 +1,6 @@
 """Training throughput (graphs/s) of the `default` and `paper` presets for each architecture.
 
-    python benchmarks/train_throughput.py [--steps 5] [--warmup 2] [--presets default paper]
+    python benchmarks/train_throughput.py [--steps 8] [--warmup 3] [--presets default paper]
         [--archs egnn sage gat gcn mpnn] [--threads N]
 
 One training step = build the batch from the seeded stream + forward + loss + backward +
@@ -44,6 +44,7 @@ def bench(preset: str, arch: str, steps: int, warmup: int, device: str, seed: in
 
     cfg = OmegaConf.to_container(compose(preset, arch), resolve=False)
     data, model_cfg, optim = cfg["data"], cfg["model"], cfg["optim"]
+    optim["scheduler"] = {"name": "none"}  # the schedule does not change the cost of a step
     torch.manual_seed(seed)
     module = GGIK(model=model_cfg, optim=optim, seed=seed).to(device)
     optimizer = module.configure_optimizers()
@@ -85,8 +86,8 @@ def bench(preset: str, arch: str, steps: int, warmup: int, device: str, seed: in
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=5)
-    parser.add_argument("--warmup", type=int, default=2)
+    parser.add_argument("--steps", type=int, default=8)
+    parser.add_argument("--warmup", type=int, default=3)
     parser.add_argument("--presets", nargs="+", default=["default", "paper"])
     parser.add_argument("--archs", nargs="+", default=["egnn", "sage", "gat", "gcn", "mpnn"])
     parser.add_argument("--threads", type=int, default=None)

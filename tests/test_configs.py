@@ -74,7 +74,7 @@ def test_every_option_composes_and_instantiates(group, option, tmp_path):
 
 def test_group_options_set_what_they_say(tmp_path):
     cfg = _compose("arch=gat", tmp=tmp_path)
-    assert cfg.model.arch == "gat" and cfg.model.hidden_channels == 64
+    assert cfg.model.arch == "gat" and cfg.model.hidden_channels == 32
     cfg = _compose("arch=sage", "model=paper", tmp=tmp_path)
     assert cfg.model.arch == "sage" and cfg.model.hidden_channels == 128
     assert set(_compose("logger=default", tmp=tmp_path).logger) == {"csv", "tensorboard"}

@@ -1,10 +1,10 @@
 # CPU-sized CVAE (the arch group sets model.arch and model.layer_options).
-hidden_channels: 64
+hidden_channels: 32
 num_layers: 3
 latent_channels: 16
 num_components: 16
 # loss options (see ggik.models.CVAE)
 kl_samples: 1
 beta: 1.0
-free_bits: 0.0
+free_bits: 0.25     # nats per node the KL may use for free: keeps the latents informative
 anchor_weight: 1.0
