@@ -190,11 +190,19 @@ class GGIK(pl.LightningModule):
         trainer = self._trainer
         if trainer is None:
             raise ValueError("optim.scheduler.T_max=null needs a Trainer (or give T_max)")
-        if interval == "step":
-            return int(trainer.estimated_stepping_batches)
-        if trainer.max_epochs is None or trainer.max_epochs < 0:
-            raise ValueError("optim.scheduler.T_max=null with interval=epoch needs max_epochs")
-        return int(trainer.max_epochs)
+        # Not trainer.estimated_stepping_batches: it builds and starts the train loader, which
+        # before a checkpoint is restored would start the data stream at batch 0.
+        epochs = trainer.max_epochs if trainer.max_epochs is not None else -1
+        if interval == "epoch":
+            if epochs < 0:
+                raise ValueError("optim.scheduler.T_max=null with interval=epoch needs max_epochs")
+            return int(epochs)
+        if trainer.max_steps is not None and trainer.max_steps > 0:
+            return int(trainer.max_steps)
+        steps_per_epoch = (self.hparams.data or {}).get("steps_per_epoch")
+        if epochs < 0 or not steps_per_epoch:
+            raise ValueError("optim.scheduler.T_max=null needs max_steps or max_epochs")
+        return int(epochs * math.ceil(steps_per_epoch / trainer.accumulate_grad_batches))
 
     # -- evaluation -------------------------------------------------------------------------
 
