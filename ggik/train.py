@@ -172,6 +172,27 @@ def _init_weights(module, path: str) -> None:
 # -- the run ---------------------------------------------------------------------------------------
 
 
+def set_threads(option) -> int:
+    """Set torch's intra-op threads: a number, or ``"auto"``/None = the cores not already busy
+    (by the 1-minute load average). On a shared small CPU, more threads than free cores make
+    OpenMP threads wait for each other and can slow training down many times over."""
+    import torch
+
+    if option in (None, "auto"):
+        try:
+            cores = len(os.sched_getaffinity(0))
+        except AttributeError:  # not on Linux
+            cores = os.cpu_count() or 1
+        busy = os.getloadavg()[0] if hasattr(os, "getloadavg") else 0.0
+        n = max(1, min(cores, int(cores - busy + 0.5)))
+    else:
+        n = int(option)
+        if n < 1:
+            raise TrainError(f"threads must be a positive number or auto, got {option!r}")
+    torch.set_num_threads(n)
+    return n
+
+
 class _DropTips(logging.Filter):
     def filter(self, record: logging.LogRecord) -> bool:
         return "Tip:" not in str(record.msg)
@@ -224,6 +245,8 @@ def train(cfg, callbacks: list | None = None) -> dict:
 
     t0 = time.perf_counter()
     _tidy_output()
+    threads = set_threads(cfg.get("threads", "auto"))
+    log.info("using %d CPU thread(s) for torch", threads)
     pl.seed_everything(int(cfg.seed), workers=True, verbose=False)
     plain = OmegaConf.to_container(cfg, resolve=True)
 

@@ -350,3 +350,17 @@ def test_non_editable_install_finds_its_configs(tmp_path):
     p = _run(tmp_path, "experiment=smoke", f"hydra.run.dir={tmp_path / 'run'}", env=env)
     assert p.returncode == 0, p.stderr[-3000:]
     assert (tmp_path / "run" / "checkpoints" / "last.ckpt").is_file()
+
+
+def test_thread_setting():
+    from ggik.train import set_threads
+
+    before = torch.get_num_threads()
+    try:
+        assert set_threads(1) == 1 and torch.get_num_threads() == 1
+        n = set_threads("auto")
+        assert 1 <= n <= (os.cpu_count() or 1) and torch.get_num_threads() == n
+        with pytest.raises(TrainError, match="threads"):
+            set_threads(0)
+    finally:
+        torch.set_num_threads(before)
