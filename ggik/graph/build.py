@@ -293,6 +293,17 @@ def _partial_from_canonical(struct, T_F0_ee, T_base_ee, single, layout=None):
 # -- public builders ----------------------------------------------------------------------------
 
 
+def _evaluate_chain(robot: Robot, q: torch.Tensor):
+    """Checked, batched configurations and one pass along the chain: (single, qb (B, dof),
+    structure, origins and z axes (B, dof+1, 3), T_F0_ee and T_base_ee (B, 4, 4))."""
+    _check_robot(robot)
+    q = _check_q(robot, q)
+    single = q.ndim == 1
+    qb = q.unsqueeze(0) if single else q
+    origins, zs, T_F0_ee = robot.frames_and_pose(qb)
+    return single, qb, structure(robot), origins, zs, T_F0_ee, robot.base_from_canonical(T_F0_ee)
+
+
 def full_graph(robot: Robot, q: torch.Tensor) -> Data | Batch:
     """Complete graph(s) of configuration(s): every node position and every distance.
 
@@ -304,14 +315,7 @@ def full_graph(robot: Robot, q: torch.Tensor) -> Data | Batch:
         (E, 1) distances, ``known_node`` (N,) and ``known_edge`` (E,) all True, ``T_goal``
         (1, 4, 4) = FK(q) in the base frame, ``robot_name``, ``num_nodes``; dtype of ``q``.
     """
-    _check_robot(robot)
-    q = _check_q(robot, q)
-    single = q.ndim == 1
-    qb = q.unsqueeze(0) if single else q
-    struct = structure(robot)
-    origins, zs = robot.frames(qb)
-    T_F0_ee = robot.fk_canonical(qb)
-    T_base_ee = robot.base_from_canonical(T_F0_ee)
+    single, qb, struct, origins, zs, T_F0_ee, T_base_ee = _evaluate_chain(robot, q)
     return _full_from_chain(struct, T_F0_ee, origins, zs, T_base_ee, single)
 
 
@@ -358,14 +362,7 @@ def problem_graphs(robot: Robot, q: torch.Tensor) -> tuple[Data | Batch, Data | 
     Returns:
         (full, partial): two ``Data`` or two ``Batch`` of the same problems in the same order.
     """
-    _check_robot(robot)
-    q = _check_q(robot, q)
-    single = q.ndim == 1
-    qb = q.unsqueeze(0) if single else q
-    struct = structure(robot)
-    origins, zs = robot.frames(qb)
-    T_F0_ee = robot.fk_canonical(qb)
-    T_base_ee = robot.base_from_canonical(T_F0_ee)
+    single, qb, struct, origins, zs, T_F0_ee, T_base_ee = _evaluate_chain(robot, q)
     layout = None if single else _layout(struct, qb.shape[0], qb.device)
     full = _full_from_chain(struct, T_F0_ee, origins, zs, T_base_ee, single, layout)
     partial = _partial_from_canonical(struct, T_F0_ee, T_base_ee, single, layout)
