@@ -20,13 +20,10 @@ log = logging.getLogger("ggik.solve")
 
 
 def config_dir() -> str:
-    """The Hydra config folder: ``ggik/conf`` in an installed package, else the checkout's
-    ``conf/`` (an editable install), so the commands work from any working directory."""
-    here = Path(__file__).resolve().parent
-    for candidate in (here.parent / "conf", here.parents[1] / "conf"):
-        if candidate.is_dir():
-            return str(candidate)
-    raise FileNotFoundError(f"no Hydra config folder next to {here.parent}")
+    """The Hydra config folder (the one ``python -m ggik.train`` uses), as a string."""
+    from ..train import config_dir as _train_config_dir
+
+    return str(_train_config_dir())
 
 
 def pick_device(name: str) -> torch.device:
