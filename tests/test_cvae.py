@@ -369,3 +369,87 @@ def test_autocast_bfloat16(arch):
     assert all(torch.isfinite(v) and v.dtype == torch.float32 for v in out.values())
     out["loss"].backward()
     assert samples.dtype == torch.float32 and torch.isfinite(samples).all()
+
+
+# -- decoder options: pinned anchors, decoder depth, the pose term -----------------------------
+
+
+@pytest.mark.parametrize("arch", ["egnn", "sage"])
+def test_fix_anchors_keeps_the_known_nodes_in_place(arch):
+    full, partial, _, _ = toy()
+    z = torch.randn(full.num_nodes, 3, generator=gen(4), dtype=torch.float64)
+    options = {"coord_init_gain": 1.0} if arch == "egnn" else None
+    free = small_cvae(arch, layer_options=options).decode(z, partial)
+    pinned = small_cvae(arch, layer_options=options, fix_anchors=True).decode(z, partial)
+    known = partial.known_node
+    assert known.any() and (~known).any()
+    assert torch.equal(pinned[known], partial.pos[known])
+    assert not torch.allclose(free[known], partial.pos[known])  # without it they move
+    if arch == "egnn":  # pinned after every layer: the other nodes see the anchors in place
+        assert not torch.allclose(pinned[~known], free[~known])
+    else:  # positions are inputs and an output head: pinned at the output only
+        assert torch.equal(pinned[~known], free[~known])
+    samples = small_cvae(arch, layer_options=options, fix_anchors=True).sample(partial, 3, gen())
+    assert torch.equal(samples[:, known], partial.pos[known].expand(3, -1, -1))
+
+
+def test_fix_anchors_keeps_exact_e3_equivariance():
+    model = small_cvae("egnn", layer_options={"coord_init_gain": 1.0}, fix_anchors=True)
+    full, partial = robot_batch()
+    z = torch.randn(full.num_nodes, model.latent_channels, generator=gen(9), dtype=torch.float64)
+    fn, kinds = cvae_outputs(model, full, partial, z)
+    assert_equivariant(fn, (full.pos, partial.pos), kinds, atol=1e-9, rtol=1e-9, num_trials=2)
+
+
+def test_decoder_layers():
+    model = small_cvae(decoder_layers=4)
+    assert len(model.decoder.convs) == 4
+    assert len(model.encoder.convs) == len(model.prior_net.convs) == 2
+    assert CVAE(**model.config).decoder_layers == 4
+    with pytest.raises(ValueError, match="decoder_layers"):
+        CVAE(decoder_layers=0)
+    with pytest.raises(ValueError, match="fix_anchors"):
+        CVAE(fix_anchors=1)
+
+
+def _robots():
+    return [ggik.load_robot("panda").double(), ggik.load_robot("ur10").double()]
+
+
+def test_pose_term_is_zero_for_true_points_and_matches_one_graph_at_a_time():
+    full, _ = robot_batch()
+    robots = _robots()
+    assert cvae_module.pose_term(full.pos, full, robots) < 1e-20
+    noisy = full.pos + 0.02 * torch.randn(full.pos.shape, generator=gen(3), dtype=torch.float64)
+    got = cvae_module.pose_term(noisy, full, {r.name: r for r in robots})
+    # oracle: each graph alone, through the public recovery and FK
+    from ggik.graph import joints_from_points
+
+    table, total = {r.name: r for r in robots}, 0.0
+    for b in range(full.num_graphs):
+        robot = table[full.robot_name[b]]
+        pos = noisy[full.ptr[b] : full.ptr[b + 1]]
+        goal = full.T_goal[b]
+        q = joints_from_points(robot, pos, goal)
+        total += 0.5 * (robot.fk(q)[:3, 3] - goal[:3, 3]).square().sum()
+    assert got > 1e-8
+    assert_close(got, total / full.num_graphs)
+
+
+def test_pose_weight_adds_the_pose_term_and_trains_every_parameter():
+    full, partial = robot_batch()
+    base = small_cvae().loss(full, partial, generator=gen())
+    model = small_cvae(pose_weight=3.0)
+    out = model.loss(full, partial, generator=gen(), robots=_robots())
+    assert "pose" not in base and out["pose"] > 0
+    assert_close(out["loss"], base["loss"] + 3.0 * out["pose"])
+    for key in ("recon", "kl", "elbo"):
+        assert_close(out[key], base[key])  # the ELBO does not depend on the extra term
+    out["loss"].backward()
+    assert all(p.grad is not None and torch.isfinite(p.grad).all() for p in model.parameters())
+    with pytest.raises(ValueError, match="needs robots="):
+        model.loss(full, partial)
+    with pytest.raises(ValueError, match="no robot named 'ur10'"):
+        model.loss(full, partial, robots=_robots()[:1])
+    with pytest.raises(ValueError, match="pose_weight"):
+        CVAE(pose_weight=-1.0)

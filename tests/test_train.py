@@ -13,6 +13,7 @@ import torch
 from hydra import compose, initialize_config_dir
 from lightning.pytorch.callbacks import Callback, ModelCheckpoint
 
+import ggik
 from ggik.train import TrainError, config_dir, format_summary, train, wandb_offline
 from ggik.training import GGIK, CheckpointError
 
@@ -109,6 +110,25 @@ def test_smoke_run_writes_loadable_checkpoints(smoke_run):
     assert r["test_metrics"]["test/pos_err_mm"] > 0  # test=true evaluates the best checkpoint
     summary = format_summary(r)
     assert "best-of-8 position error, median" in summary and "random" in summary
+
+
+@pytest.mark.filterwarnings("ignore:You are trying to `self.log\\(\\)`")
+def test_pose_term_trains_and_is_logged(tmp_path):
+    r = train(_cfg(tmp_path, "model.pose_weight=2.0", "model.fix_anchors=true"))
+    for key in ("train/pose", "val/pose"):
+        assert r["metrics"][key] > 0
+    model = GGIK.load_from_checkpoint(r["last_ckpt"])
+    assert model.cvae.pose_weight == 2.0 and model.cvae.fix_anchors
+    # without a trainer the module loads the robots from the data description it saved
+    from ggik.data.problems import build_graphs
+
+    robots = [ggik.load_robot("panda"), ggik.load_robot("ur10")]
+    batch = build_graphs(robots, [r.sample(2) for r in robots])
+    loss = model.training_step(batch, 0)
+    assert torch.isfinite(loss) and loss.requires_grad
+    bare = GGIK(model=dict(model.hparams.model), data={})
+    with pytest.raises(ValueError, match="needs the training robots"):
+        bare.training_step(batch, 0)
 
 
 def test_resume_continues_identically(tmp_path):

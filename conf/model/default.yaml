@@ -8,3 +8,8 @@ kl_samples: 1
 beta: 1.0
 free_bits: 0.25     # nats per node the KL may use for free: keeps the latents informative
 anchor_weight: 1.0
+# decoder options (see ggik.models.CVAE)
+fix_anchors: true   # the decoder keeps the known nodes (base, goal) where they are
+decoder_layers: null  # null: num_layers
+pose_weight: 10.0   # + 10 x the squared EE error (m^2) of the joints recovered from the decoding
+prior_pose_weight: 0.0

@@ -7,3 +7,7 @@ kl_samples: 1
 beta: 1.0
 free_bits: 0.0
 anchor_weight: 1.0
+fix_anchors: false
+decoder_layers: null
+pose_weight: 0.0
+prior_pose_weight: 0.0

@@ -12,7 +12,7 @@ from torch_geometric.data import Batch, Data
 from torch_geometric.utils import scatter
 
 from ..nn import GNN
-from ..nn._utils import check_float, check_positive_int
+from ..nn._utils import check_bool, check_float, check_positive_int
 from ..nn.registry import _layer_class
 
 __all__ = ["CVAE", "PAPER_CONFIG"]
@@ -109,7 +109,14 @@ class CVAE(nn.Module):
     * ``kl`` = mean over graphs of :math:`\sum_i \widehat{KL}_i`, the Monte Carlo estimate
       :math:`\frac1S \sum_s \log q(z^s_i \mid G) - \log p(z^s_i \mid \tilde G)` with
       ``kl_samples`` = S reparameterised draws (the first one is the decoded z);
-    * ``loss`` = ``recon`` + ``beta`` * KL term, where the KL term is ``kl``, or with
+    * ``pose`` (only with ``pose_weight`` > 0) = mean over graphs of :math:`\tfrac12 \lVert
+      t(\hat q) - t_{goal} \rVert^2`, the squared end-effector position error (metres) of the
+      joint angles :math:`\hat q` recovered from the decoded positions
+      (:func:`ggik.graph.joints_from_points`, differentiable) with the robot's FK: the error
+      the samples are judged by, which weighs every point by how much it moves the end
+      effector;
+    * ``loss`` = ``recon`` + ``beta`` * KL term (+ ``pose_weight`` * ``pose``), where the KL
+      term is ``kl``, or with
       ``free_bits`` = :math:`\lambda > 0`, :math:`\max(\bar{KL}, \lambda)` times the mean node
       count, :math:`\bar{KL}` being the KL per node averaged over the batch;
     * ``elbo`` = :math:`-\frac1B\sum_g \big[\tfrac12 \sum_{i \in g} \lVert \hat p_i - p_i
@@ -135,6 +142,13 @@ class CVAE(nn.Module):
             penalised (0: off). (default: 0.0)
         anchor_weight (float): weight of the known nodes in ``recon``. (default: 1.0)
         min_scale (float): lower bound of every standard deviation. (default: 1e-4)
+        fix_anchors (bool): the decoder keeps the partial graph's known nodes at their known
+            positions after every layer (see :class:`~ggik.nn.GNN`'s ``fixed``), so only the
+            unknown nodes move. (default: ``False``)
+        decoder_layers (int, optional): layers of the decoder (``None``: ``num_layers``).
+            (default: ``None``)
+        pose_weight (float): weight of the ``pose`` term in ``loss`` (0: off; needs the
+            robots, see :meth:`loss`). (default: 0.0)
 
     The defaults are the CPU-sized model; :data:`PAPER_CONFIG` gives the paper's (5 layers,
     width 128). ``cvae.config`` is a plain dict of these arguments: ``CVAE(**cvae.config)``
@@ -156,6 +170,10 @@ class CVAE(nn.Module):
         free_bits: float = 0.0,
         anchor_weight: float = 1.0,
         min_scale: float = 1e-4,
+        fix_anchors: bool = False,
+        decoder_layers: int | None = None,
+        pose_weight: float = 0.0,
+        prior_pose_weight: float = 0.0,
     ):
         super().__init__()
         _layer_class(arch)  # unknown names fail here, with the list of registered ones
@@ -174,6 +192,12 @@ class CVAE(nn.Module):
         self.free_bits = check_float("free_bits", free_bits, 0.0, math.inf)
         self.anchor_weight = check_float("anchor_weight", anchor_weight, 0.0, math.inf)
         self.min_scale = check_float("min_scale", min_scale, 0.0, math.inf)
+        self.fix_anchors = check_bool("fix_anchors", fix_anchors)
+        if decoder_layers is not None:
+            check_positive_int("decoder_layers", decoder_layers)
+        self.decoder_layers = decoder_layers
+        self.pose_weight = check_float("pose_weight", pose_weight, 0.0, math.inf)
+        self.prior_pose_weight = check_float("prior_pose_weight", prior_pose_weight, 0.0, math.inf)
 
         L, K = latent_channels, num_components
         common = dict(
@@ -185,7 +209,8 @@ class CVAE(nn.Module):
         )
         self.encoder = GNN(in_channels=node_channels, out_channels=2 * L, **common)
         self.prior_net = GNN(in_channels=node_channels, out_channels=K * (1 + 2 * L), **common)
-        self.decoder = GNN(in_channels=L + node_channels, pos_out=True, **common)
+        dec = dict(common, num_layers=decoder_layers or num_layers)
+        self.decoder = GNN(in_channels=L + node_channels, pos_out=True, **dec)
 
     @property
     def config(self) -> dict:
@@ -204,6 +229,10 @@ class CVAE(nn.Module):
             "free_bits": self.free_bits,
             "anchor_weight": self.anchor_weight,
             "min_scale": self.min_scale,
+            "fix_anchors": self.fix_anchors,
+            "decoder_layers": self.decoder_layers,
+            "pose_weight": self.pose_weight,
+            "prior_pose_weight": self.prior_pose_weight,
         }
 
     def reset_parameters(self) -> None:
@@ -240,6 +269,11 @@ class CVAE(nn.Module):
     def _decode(self, z: Tensor, g: _Graph, replicas: int = 1) -> Tensor:
         h, pos, edge_feat = g.h, g.pos, g.edge_feat
         edge_index, batch = g.edge_index, g.batch
+        fixed = None
+        if self.fix_anchors:
+            if g.known is None:
+                raise ValueError("partial graph has no 'known_node' field (fix_anchors=True)")
+            fixed = g.known.repeat(replicas)
         if replicas > 1:
             # Disjoint copies of the whole batch: copy r's nodes are offset by r * (nodes in
             # the batch), not by a per-graph count.
@@ -249,7 +283,8 @@ class CVAE(nn.Module):
             batch = (batch.unsqueeze(0) + (offsets * g.num_graphs).view(-1, 1)).view(-1)
             h, pos = h.repeat(replicas, 1), pos.repeat(replicas, 1)
             edge_feat = edge_feat.repeat(replicas, 1)
-        _, pos_hat = self.decoder(torch.cat([z, h], dim=-1), pos, edge_index, edge_feat, batch)
+        x = torch.cat([z, h], dim=-1)
+        _, pos_hat = self.decoder(x, pos, edge_index, edge_feat, batch, fixed=fixed)
         return pos_hat
 
     def posterior(self, full: Data | Batch) -> tuple[Tensor, Tensor]:
@@ -281,13 +316,20 @@ class CVAE(nn.Module):
         return z, (log_q - log_p).mean(0)
 
     def loss(
-        self, full: Batch | Data, partial: Batch | Data, generator: torch.Generator | None = None
+        self,
+        full: Batch | Data,
+        partial: Batch | Data,
+        generator: torch.Generator | None = None,
+        robots=None,
     ) -> dict[str, Tensor]:
         """Training objective for complete graphs ``full`` and the partial graphs ``partial``
         of the same problems in the same order.
 
-        Returns scalars ``loss`` (to minimise), ``recon``, ``kl`` and ``elbo`` as defined in the
-        class docstring. ``generator`` draws the reparameterisation noise.
+        Returns scalars ``loss`` (to minimise), ``recon``, ``kl``, ``elbo`` and, with
+        ``pose_weight`` > 0, ``pose``, as defined in the class docstring. ``generator`` draws
+        the reparameterisation noise. ``robots`` (a Robot, a list of Robots or a dict by name)
+        must hold the robot of every graph (matched by ``robot_name``) when ``pose_weight``
+        > 0.
         """
         gf = self._unpack(full, "full")
         gp = self._unpack(partial, "partial")
@@ -326,11 +368,28 @@ class CVAE(nn.Module):
             kl_term = kl
         nodes_per_graph = N / B
         elbo = -(0.5 * sse.mean() + 3 * _HALF_LOG_2PI * nodes_per_graph + kl)
-        return {"loss": recon + self.beta * kl_term, "recon": recon, "kl": kl, "elbo": elbo}
+        loss = recon + self.beta * kl_term
+        out = {"recon": recon, "kl": kl, "elbo": elbo}
+        if self.pose_weight > 0.0:
+            out["pose"] = pose_term(pos_hat, full, robots)
+            loss = loss + self.pose_weight * out["pose"]
+        if self.prior_pose_weight > 0.0:
+            # one draw from the prior mixture (component sampled, its Gaussian reparameterised)
+            u = torch.rand((N, 1), generator=generator, device=mu_q.device, dtype=mu_q.dtype)
+            comp = torch.searchsorted(log_pi.detach().exp().cumsum(-1), u)
+            comp = comp.clamp_max(self.num_components - 1)
+            idx = comp.unsqueeze(-1).expand(N, 1, self.latent_channels)
+            eps_p = torch.randn(
+                (N, self.latent_channels), generator=generator, device=mu_q.device, dtype=mu_q.dtype
+            )
+            z_p = mu_p.gather(1, idx).squeeze(1) + sigma_p.gather(1, idx).squeeze(1) * eps_p
+            out["prior_pose"] = pose_term(self._decode(z_p, gp), full, robots)
+            loss = loss + self.prior_pose_weight * out["prior_pose"]
+        return {"loss": loss, **out}
 
-    def forward(self, full: Batch | Data, partial: Batch | Data, generator=None):
+    def forward(self, full: Batch | Data, partial: Batch | Data, generator=None, robots=None):
         """Same as :meth:`loss`."""
-        return self.loss(full, partial, generator)
+        return self.loss(full, partial, generator, robots)
 
     # -- inference ---------------------------------------------------------------------------
 
@@ -390,3 +449,48 @@ class CVAE(nn.Module):
             f"num_layers={self.num_layers}, latent_channels={self.latent_channels}, "
             f"num_components={self.num_components}, kl_samples={self.kl_samples}"
         )
+
+
+def _robot_table(robots) -> dict:
+    from ..robots import Robot
+
+    if isinstance(robots, Robot):
+        return {robots.name: robots}
+    if isinstance(robots, Mapping):
+        return dict(robots)
+    if isinstance(robots, (list, tuple)):
+        return {r.name: r for r in robots}
+    raise ValueError(
+        "pose_weight > 0: loss() needs robots= (a Robot, a list of Robots or a dict by name) "
+        f"for the pose term, got {type(robots).__name__}"
+    )
+
+
+def pose_term(decoded: Tensor, full: Data | Batch, robots) -> Tensor:
+    r"""Mean over graphs of :math:`\tfrac12 \lVert t(\hat q) - t_{goal} \rVert^2`, with
+    :math:`\hat q` = ``joints_from_points`` of the decoded positions (N, 3) of ``full``'s graphs
+    and :math:`t` the end-effector position of the robot's FK; differentiable in ``decoded``.
+    ``full`` supplies the graph layout, ``T_goal`` and ``robot_name``; ``robots`` the robots."""
+    from ..graph import joints_from_points
+
+    table = _robot_table(robots)
+    names = full.robot_name
+    names = [names] if isinstance(names, str) else list(names)
+    ptr = full.ptr if isinstance(full, Batch) else torch.tensor([0, full.num_nodes])
+    T_goal = full.T_goal.view(-1, 4, 4)
+    dtype = torch.promote_types(decoded.dtype, torch.float32)
+    total = decoded.new_zeros((), dtype=dtype)
+    for name in dict.fromkeys(names):
+        robot = table.get(name)
+        if robot is None:
+            raise ValueError(f"pose term: no robot named {name!r} among {sorted(table)}")
+        graphs = torch.tensor([i for i, n in enumerate(names) if n == name], device=ptr.device)
+        count = int(ptr[graphs[0] + 1] - ptr[graphs[0]])
+        nodes = (ptr[graphs].unsqueeze(1) + torch.arange(count, device=ptr.device)).view(-1)
+        pos = decoded[nodes.to(decoded.device)].to(dtype).view(len(graphs), count, 3)
+        goal = T_goal[graphs.to(T_goal.device)].to(device=pos.device, dtype=dtype)
+        if robot.A_R.device != pos.device:
+            robot = robot.to(pos.device)  # fk and recovery run in pos's dtype by themselves
+        q = joints_from_points(robot, pos, goal, validate=False)
+        total = total + (robot.fk(q)[:, :3, 3] - goal[:, :3, 3]).square().sum()
+    return 0.5 * total / len(names)

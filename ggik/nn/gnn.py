@@ -47,9 +47,14 @@ class GNN(nn.Module):
         layer_options (dict, optional): keyword options of every layer (see
             :func:`~ggik.nn.layer_options`). (default: ``None``)
 
+    ``fixed`` (optional, (N,) bool) pins nodes: their positions are reset to the input after
+    every layer (equivariant layers) or at the output (the others), so they keep their known
+    positions and the other nodes move relative to them. The mask is invariant, so
+    equivariance is kept.
+
     Shapes:
         h (N, in_channels), pos (N, 3), edge_index (2, E), edge_attr (E, edge_channels),
-        batch (N,) -> (h (N, out_channels) or None, pos (N, 3) or None).
+        batch (N,), fixed (N,) -> (h (N, out_channels) or None, pos (N, 3) or None).
     """
 
     def __init__(
@@ -115,17 +120,23 @@ class GNN(nn.Module):
         edge_index: Tensor,
         edge_attr: Tensor | None = None,
         batch: Tensor | None = None,
+        fixed: Tensor | None = None,
     ) -> tuple[Tensor | None, Tensor | None]:
         pos_in = pos
+        keep = None if fixed is None else fixed.view(-1, 1)
         x = self.embed(h if self.equivariant else torch.cat([h, pos], dim=-1))
         for conv in self.convs:
             x, pos = conv(x, pos, edge_index, edge_attr, batch)
+            if keep is not None and self.equivariant:
+                pos = torch.where(keep, pos_in, pos)
         x_out = self.norm_out(x) if self.norm_out is not None else None
         h_out = self.head(x_out) if self.head is not None else None
         if not self.pos_out:
             return h_out, None
         if self.pos_head is not None:
             pos = pos_in + self.pos_head(x_out)
+            if keep is not None:
+                pos = torch.where(keep, pos_in, pos)
         return h_out, pos
 
     def extra_repr(self) -> str:

@@ -15,7 +15,7 @@ from .checkpoint import CHECKPOINT_FORMAT, CheckpointError, read_checkpoint
 
 __all__ = ["GGIK", "DEFAULT_OPTIM", "DEFAULT_VAL", "LOSS_KEYS"]
 
-LOSS_KEYS = ("loss", "recon", "kl", "elbo")
+LOSS_KEYS = ("loss", "recon", "kl", "elbo")  # and "pose" when model.pose_weight > 0
 
 # The paper's schedule: AdamW, lr 3e-4, halved every 60 epochs.
 DEFAULT_OPTIM = {
@@ -63,7 +63,8 @@ class GGIK(pl.LightningModule):
     Takes plain dicts, saves them as hyperparameters and builds ``self.cvae = CVAE(**model)``
     inside, so ``GGIK.load_from_checkpoint(path)`` needs neither Hydra nor the configs.
 
-    Logged: ``train/{loss,recon,kl,elbo}`` per step, ``val/...`` the same per epoch, and on the
+    Logged: ``train/{loss,recon,kl,elbo}`` (and ``pose`` with ``model.pose_weight`` > 0) per
+    step, ``val/...`` the same per epoch, and on the
     fixed validation set, after decoding ``num_samples`` point sets per goal and recovering
     joint angles (``ggik.graph.joints_from_points``) and their FK pose:
 
@@ -110,6 +111,7 @@ class GGIK(pl.LightningModule):
             {"model": model, "optim": optim, "data": _plain(data) or {}, "val": val, "seed": seed}
         )
         self._val_records: list[dict] = []
+        self._robots = None
 
     # -- checkpoints ------------------------------------------------------------------------
 
@@ -149,10 +151,32 @@ class GGIK(pl.LightningModule):
         generator = make_generator(
             self.hparams.seed, "loss", self._rank(), self._batch_index(), device=self.device
         )
-        out = self.cvae.loss(full, partial, generator=generator)
-        for key in LOSS_KEYS:
+        out = self.cvae.loss(full, partial, generator=generator, robots=self._pose_robots())
+        for key in out:
             self.log(f"train/{key}", out[key], batch_size=full.num_graphs, prog_bar=key == "loss")
         return out["loss"]
+
+    def _pose_robots(self):
+        """The training robots, for the CVAE's pose term (only loaded when it is on): the
+        datamodule's, or else loaded from the data description saved with the model."""
+        cvae = self.cvae
+        if not (getattr(cvae, "pose_weight", 0.0) or getattr(cvae, "prior_pose_weight", 0.0)):
+            return None
+        datamodule = getattr(self._trainer, "datamodule", None) if self._trainer else None
+        robots = getattr(datamodule, "robots", None)
+        if robots is None:
+            if self._robots is None:
+                from ..data.specs import load_robots, normalize_robot_specs
+
+                specs = self.hparams.data.get("robots")
+                if not specs:
+                    raise ValueError(
+                        "model.pose_weight > 0 needs the training robots: attach a "
+                        "GGIKDataModule or pass data={'robots': [...]}"
+                    )
+                self._robots = load_robots(normalize_robot_specs(specs))
+            robots = self._robots
+        return list(robots)
 
     def configure_optimizers(self):
         opt_cfg = dict(self.hparams.optim.get("optimizer") or {"name": "adamw"})
@@ -247,8 +271,8 @@ class GGIK(pl.LightningModule):
         B, S = full.num_graphs, int(cfg["num_samples"])
         seed = cfg["seed"]
         gen = make_generator(seed, prefix, "loss", batch_idx, device=self.device)
-        out = self.cvae.loss(full, partial, generator=gen)
-        for key in LOSS_KEYS:
+        out = self.cvae.loss(full, partial, generator=gen, robots=robot)
+        for key in out:
             self.log(f"{prefix}/{key}", out[key], batch_size=B, sync_dist=True)
         gen = make_generator(seed, prefix, "sample", batch_idx, device=self.device)
         pos_err, rot_err = self.sample_errors(robot, partial, T_goal, S, gen)
