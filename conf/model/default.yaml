@@ -12,4 +12,3 @@ anchor_weight: 1.0
 fix_anchors: true   # the decoder keeps the known nodes (base, goal) where they are
 decoder_layers: null  # null: num_layers
 pose_weight: 10.0   # + 10 x the squared EE error (m^2) of the joints recovered from the decoding
-prior_pose_weight: 0.0

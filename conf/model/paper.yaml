@@ -10,4 +10,3 @@ anchor_weight: 1.0
 fix_anchors: false
 decoder_layers: null
 pose_weight: 0.0
-prior_pose_weight: 0.0

@@ -173,7 +173,6 @@ class CVAE(nn.Module):
         fix_anchors: bool = False,
         decoder_layers: int | None = None,
         pose_weight: float = 0.0,
-        prior_pose_weight: float = 0.0,
     ):
         super().__init__()
         _layer_class(arch)  # unknown names fail here, with the list of registered ones
@@ -197,7 +196,6 @@ class CVAE(nn.Module):
             check_positive_int("decoder_layers", decoder_layers)
         self.decoder_layers = decoder_layers
         self.pose_weight = check_float("pose_weight", pose_weight, 0.0, math.inf)
-        self.prior_pose_weight = check_float("prior_pose_weight", prior_pose_weight, 0.0, math.inf)
 
         L, K = latent_channels, num_components
         common = dict(
@@ -232,7 +230,6 @@ class CVAE(nn.Module):
             "fix_anchors": self.fix_anchors,
             "decoder_layers": self.decoder_layers,
             "pose_weight": self.pose_weight,
-            "prior_pose_weight": self.prior_pose_weight,
         }
 
     def reset_parameters(self) -> None:
@@ -373,18 +370,6 @@ class CVAE(nn.Module):
         if self.pose_weight > 0.0:
             out["pose"] = pose_term(pos_hat, full, robots)
             loss = loss + self.pose_weight * out["pose"]
-        if self.prior_pose_weight > 0.0:
-            # one draw from the prior mixture (component sampled, its Gaussian reparameterised)
-            u = torch.rand((N, 1), generator=generator, device=mu_q.device, dtype=mu_q.dtype)
-            comp = torch.searchsorted(log_pi.detach().exp().cumsum(-1), u)
-            comp = comp.clamp_max(self.num_components - 1)
-            idx = comp.unsqueeze(-1).expand(N, 1, self.latent_channels)
-            eps_p = torch.randn(
-                (N, self.latent_channels), generator=generator, device=mu_q.device, dtype=mu_q.dtype
-            )
-            z_p = mu_p.gather(1, idx).squeeze(1) + sigma_p.gather(1, idx).squeeze(1) * eps_p
-            out["prior_pose"] = pose_term(self._decode(z_p, gp), full, robots)
-            loss = loss + self.prior_pose_weight * out["prior_pose"]
         return {"loss": loss, **out}
 
     def forward(self, full: Batch | Data, partial: Batch | Data, generator=None, robots=None):

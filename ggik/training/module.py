@@ -159,8 +159,7 @@ class GGIK(pl.LightningModule):
     def _pose_robots(self):
         """The training robots, for the CVAE's pose term (only loaded when it is on): the
         datamodule's, or else loaded from the data description saved with the model."""
-        cvae = self.cvae
-        if not (getattr(cvae, "pose_weight", 0.0) or getattr(cvae, "prior_pose_weight", 0.0)):
+        if not getattr(self.cvae, "pose_weight", 0.0):
             return None
         datamodule = getattr(self._trainer, "datamodule", None) if self._trainer else None
         robots = getattr(datamodule, "robots", None)
