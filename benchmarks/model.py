@@ -4,8 +4,8 @@
 
 Per size, on Panda (7 joints, N = 18 nodes, E = 306 edges per graph):
 
-* training step: forward + loss + backward + AdamW on a batch of 128 problems (graphs built
-  once, outside the timing);
+* training step: forward + loss + backward + AdamW (fused, as the training configs use it) on a
+  batch of 128 problems (graphs built once, outside the timing);
 * sampling 32 solutions for 1 goal and for 100 goals: ``CVAE.sample`` alone, and end to end
   (partial graphs from the goals, sampling, joint recovery, FK and pose errors: what the
   original's figures include);
@@ -76,7 +76,7 @@ def bench(size: str, robot, steps: int, seed: int) -> dict:
     model = CVAE(arch="egnn", **SIZES[size])
     gen = torch.Generator().manual_seed(seed)
     full, partial = problem_graphs(robot, robot.sample(128, generator=gen))
-    optim = torch.optim.AdamW(model.parameters(), lr=3e-4)
+    optim = torch.optim.AdamW(model.parameters(), lr=3e-4, fused=True)  # as conf/optim trains
 
     def forward_backward():
         out = model.loss(full, partial, generator=gen)

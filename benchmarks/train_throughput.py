@@ -49,9 +49,9 @@ def bench(preset: str, arch: str, steps: int, warmup: int, device: str, seed: in
     module = GGIK(model=model_cfg, optim=optim, seed=seed).to(device)
     optimizer = module.configure_optimizers()
     optimizer = optimizer["optimizer"] if isinstance(optimizer, dict) else optimizer
-    stream = ProblemStream(
-        load_robots(data["robots"]), data["batch_size"], 10**9, seed=seed, mixture=data["mixture"]
-    )
+    robots = load_robots(data["robots"])
+    stream = ProblemStream(robots, data["batch_size"], 10**9, seed=seed, mixture=data["mixture"])
+    robots = [r.to(device) for r in robots]  # for the pose term of the loss, if it is on
     clip = cfg["trainer"].get("gradient_clip_val") or 0.0
     data_t, model_t = [], []
     for i in range(warmup + steps):
@@ -59,7 +59,7 @@ def bench(preset: str, arch: str, steps: int, warmup: int, device: str, seed: in
         full, partial = stream.batch(i)
         full, partial = full.to(device), partial.to(device)
         t1 = time.perf_counter()
-        out = module.cvae.loss(full, partial)
+        out = module.cvae.loss(full, partial, robots=robots)
         optimizer.zero_grad(set_to_none=True)
         out["loss"].backward()
         if clip:

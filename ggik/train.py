@@ -140,7 +140,7 @@ def _make_callbacks(cfg, has_logger: bool) -> list:
 
 
 def _check_model_matches(ckpt: dict, model, path: str, what: str) -> None:
-    from .training.checkpoint import compare_model_configs
+    from .training.checkpoint import TUNABLE_OPTIONS, compare_model_configs
 
     saved = ckpt["hyper_parameters"]["model"]
     current = model.hparams.model
@@ -150,7 +150,8 @@ def _check_model_matches(ckpt: dict, model, path: str, what: str) -> None:
             f"arch={current.get('arch')!r}: pass arch={saved.get('arch')} (and the same model "
             "settings) or another checkpoint"
         )
-    diffs = compare_model_configs(saved, current)
+    # fine-tuning may change the training objective; resuming continues the same run
+    diffs = compare_model_configs(saved, current, TUNABLE_OPTIONS if what == "init_from" else ())
     if diffs:
         raise TrainError(
             f"{what}={path} was trained with other model settings: " + "; ".join(diffs)

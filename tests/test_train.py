@@ -20,6 +20,9 @@ from ggik.training import GGIK, CheckpointError
 ARCHS = ["egnn", "sage", "gat", "gcn", "mpnn"]
 
 
+PRETRAINED = Path(ggik.__file__).parent / "pretrained" / "ggik_five_robots.ckpt"
+
+
 def _cfg(tmp: Path, *overrides):
     with initialize_config_dir(str(config_dir()), version_base="1.3"):
         return compose(
@@ -209,6 +212,31 @@ def test_bad_checkpoints_and_models(tmp_path, smoke_run):
     with pytest.raises(TrainError, match="not both"):
         last = smoke_run["last_ckpt"]
         train(_cfg(tmp_path / "f", f"init_from={last}", f"ckpt_path={last}"))
+    # resuming must continue the same objective; fine-tuning may change it
+    with pytest.raises(TrainError, match="pose_weight: 0.0 .checkpoint. vs 1.0"):
+        train(_cfg(tmp_path / "g", "model.pose_weight=1.0", f"ckpt_path={smoke_run['last_ckpt']}"))
+
+
+def test_fine_tune_may_change_the_objective_and_reads_older_checkpoints():
+    from ggik.training.checkpoint import TUNABLE_OPTIONS, compare_model_configs
+
+    saved = GGIK.load_from_checkpoint(PRETRAINED).hparams.model
+    current = dict(saved, pose_weight=10.0, fix_anchors=True, free_bits=0.5)
+    old = {k: v for k, v in saved.items() if k not in ("pose_weight", "fix_anchors")}
+    assert compare_model_configs(old, saved) == []  # a missing option is the CVAE default
+    assert compare_model_configs(old, current, TUNABLE_OPTIONS) == []
+    diffs = compare_model_configs(old, current)
+    assert len(diffs) == 3 and any("pose_weight: 0.0 (checkpoint) vs 10.0" in d for d in diffs)
+    wider = dict(current, hidden_channels=64, decoder_layers=4)
+    assert len(compare_model_configs(old, wider, TUNABLE_OPTIONS)) == 2
+
+
+def test_fine_tune_the_shipped_model_with_the_default_objective(tmp_path):
+    # the shipped checkpoint predates pose_weight / fix_anchors; the default model uses both
+    r = train(_cfg(tmp_path, "model=default", f"init_from={PRETRAINED}", "data.robots=[ur10]"))
+    model = GGIK.load_from_checkpoint(r["last_ckpt"])
+    assert model.cvae.pose_weight == 10.0 and model.cvae.fix_anchors
+    assert r["metrics"]["train/pose"] > 0
 
 
 def test_bad_config_values(tmp_path):

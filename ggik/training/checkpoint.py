@@ -64,11 +64,36 @@ def read_checkpoint(path: str | Path, map_location="cpu") -> dict:
     return ckpt
 
 
-def compare_model_configs(saved: dict, current: dict) -> list[str]:
-    """Human-readable differences ``key: saved -> current`` between two model configs."""
+#: CVAE options a fine-tuning run may change (the training objective, and pinning the
+#: decoder's anchors: the weights keep their shapes and roles); a resumed run may not.
+TUNABLE_OPTIONS = frozenset(
+    {"kl_samples", "beta", "free_bits", "anchor_weight", "pose_weight", "fix_anchors"}
+)
+
+
+def _cvae_defaults() -> dict:
+    import inspect
+
+    from ..models import CVAE
+
+    return {
+        name: p.default
+        for name, p in inspect.signature(CVAE).parameters.items()
+        if p.default is not inspect.Parameter.empty
+    }
+
+
+def compare_model_configs(saved: dict, current: dict, ignore=()) -> list[str]:
+    """Human-readable differences ``key: saved -> current`` between two model configs.
+
+    Options a config does not mention (a checkpoint written before an option existed) count as
+    the CVAE's default. Keys in ``ignore`` are not compared (e.g. :data:`TUNABLE_OPTIONS` when
+    fine-tuning)."""
+    defaults = _cvae_defaults()
     diffs = []
-    for key in sorted(set(saved) | set(current)):
-        a, b = saved.get(key, "<unset>"), current.get(key, "<unset>")
+    for key in sorted((set(saved) | set(current)) - set(ignore)):
+        a = saved.get(key, defaults.get(key, "<unset>"))
+        b = current.get(key, defaults.get(key, "<unset>"))
         if a != b:
             diffs.append(f"{key}: {a!r} (checkpoint) vs {b!r} (this run)")
     return diffs
