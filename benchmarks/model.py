@@ -11,7 +11,9 @@ Per size, on Panda (7 joints, N = 18 nodes, E = 306 edges per graph):
   original's figures include);
 * achieved GFLOP/s: matmul FLOPs counted by ``torch.utils.flop_counter.FlopCounterMode`` (the
   elementwise work is not counted, so this is a lower bound) over the median wall time, next to
-  the machine's fp32 matmul rate ("peak") measured just before with a 2048 x 2048 ``torch.mm``;
+  the machine's fp32 matmul rate ("peak") of a 2048 x 2048 ``torch.mm``, measured in
+  alternation with the training steps; "train rate / peak" is the median of the per-round
+  ratios (so a drift of the shared CPU's load between rounds cancels);
 * "cpu ms": the process CPU time of a training step; on an idle machine it is about
   threads x wall time, and much less when other processes share the cores.
 
@@ -88,9 +90,23 @@ def bench(size: str, robot, steps: int, seed: int) -> dict:
         optim.step()
 
     model.train()
-    peak = matmul_peak()  # measured next to each size: the load on a shared CPU drifts
-    train_s, train_cpu_s = median_time(train_step, steps, warmup=2, cpu=True)
     train_flops = count_flops(forward_backward)
+    # The load of a shared CPU drifts within seconds, so the matmul peak is measured in
+    # alternation with the training steps, and the rate is the median of per-round ratios.
+    for _ in range(2):
+        train_step()
+    peaks, walls, cpus = [], [], []
+    for _ in range(steps):
+        peaks.append(matmul_peak(repeats=3))
+        c0, t0 = time.process_time(), time.perf_counter()
+        train_step()
+        walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+    peak = statistics.median(peaks)
+    train_s, train_cpu_s = statistics.median(walls), statistics.median(cpus)
+    train_ratio = statistics.median(
+        train_flops / 1e9 / w / p for w, p in zip(walls, peaks, strict=True)
+    )
 
     model.eval()
     goals = robot.fk(robot.sample(100, generator=gen))
@@ -119,6 +135,7 @@ def bench(size: str, robot, steps: int, seed: int) -> dict:
     return {
         "params": sum(p.numel() for p in model.parameters()),
         "peak": peak,
+        "train_ratio": train_ratio,
         "train_s": train_s,
         "train_cpu_s": train_cpu_s,
         "train_gflops": train_flops / 1e9,
@@ -175,7 +192,7 @@ def main() -> None:
         ("fp32 matmul peak GFLOP/s", lambda r: f"{r['peak']:.1f}", None),
         (
             "train rate / peak",
-            lambda r: f"{rate(r, 'train_gflops', 'train_s') / r['peak']:.2f}",
+            lambda r: f"{r['train_ratio']:.2f}",
             None,
         ),
         ("1 x 32 sample, wall ms", lambda r: f"{1e3 * r['one_s']:.1f}", None),
@@ -216,11 +233,11 @@ def main() -> None:
             f"# target: 32 samples for 1 goal < 50 ms at default size: {'met' if met else 'MISSED'}"
         )
         r = results["default"]
-        met = rate(r, "train_gflops", "train_s") >= r["peak"] / 3
+        met = r["train_ratio"] >= 1 / 3
         print(f"# target: train rate >= peak / 3 at default size: {'met' if met else 'MISSED'}")
     if "paper" in results:
         r = results["paper"]
-        met = rate(r, "train_gflops", "train_s") >= r["peak"] / 3
+        met = r["train_ratio"] >= 1 / 3
         print(f"# target: train rate >= peak / 3 at paper size: {'met' if met else 'MISSED'}")
 
 
