@@ -108,7 +108,8 @@ def _compose(*overrides):
 def test_evaluate_cli_writes_tables_and_pictures(tmp_path):
     from ggik.evaluate.cli import run_evaluate
 
-    ckpt = save_tiny_checkpoint(tmp_path / "tiny.ckpt")
+    # with the pose term on, as the default model has it: the test ELBO pass needs the robots
+    ckpt = save_tiny_checkpoint(tmp_path / "tiny.ckpt", pose_weight=1.0, fix_anchors=True)
     cfg = _compose(
         f"ckpt={ckpt}", "num_problems=5", "num_samples=4", "plot=true", "progress=false",
         f"cache_dir={tmp_path / 'cache'}", "device=cpu",
@@ -125,7 +126,7 @@ def test_evaluate_cli_writes_tables_and_pictures(tmp_path):
         assert float(r["pos_mm_min"]) <= float(r["pos_mm_max"])
     md = (out / "table_i.md").read_text()
     assert "Table I" in md and "Test ELBO" in md
-    assert math.isfinite(entries[0]["elbo"]["elbo"])
+    assert math.isfinite(entries[0]["elbo"]["elbo"]) and entries[0]["elbo"]["pose"] > 0
     for name in ("solutions.png", "errors.png", "errors_refined.png"):
         assert (out / name).read_bytes()[:4] == b"\x89PNG"
     summary = json.loads((out / "summary.json").read_text())

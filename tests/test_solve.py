@@ -198,7 +198,7 @@ def test_pretrained_missing_is_a_clear_error():
 # -- with the real model: a tiny, randomly initialised GGIK --------------------------------------
 
 
-def save_tiny_checkpoint(path, seed=0):
+def save_tiny_checkpoint(path, seed=0, **model_options):
     """A Lightning-format checkpoint of a tiny random GGIK, written without a Trainer."""
     import lightning
 
@@ -206,7 +206,13 @@ def save_tiny_checkpoint(path, seed=0):
 
     torch.manual_seed(seed)
     model = GGIK(
-        model={"hidden_channels": 8, "num_layers": 1, "latent_channels": 4, "num_components": 2},
+        model={
+            "hidden_channels": 8,
+            "num_layers": 1,
+            "latent_channels": 4,
+            "num_components": 2,
+            **model_options,
+        },
         data={"robots": ["panda", "ur10"]},
     )
     ckpt = {

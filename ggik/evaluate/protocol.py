@@ -288,9 +288,9 @@ def test_elbo(cvae, problems, batch_size: int = 64, seed: int = 0) -> dict[str, 
         for i, batch in enumerate(problems.batches(batch_size, dtype=param.dtype)):
             full, partial = batch["full"].to(param.device), batch["partial"].to(param.device)
             gen = make_generator(seed, "test-elbo", i, device=param.device)
-            out = cvae.loss(full, partial, generator=gen)
+            out = cvae.loss(full, partial, generator=gen, robots=batch["robot"])
             n = full.num_graphs
-            for key in ("loss", "recon", "kl", "elbo"):
+            for key in ("loss", "recon", "kl", "elbo", "pose"):
                 if key in out:
                     totals[key] = totals.get(key, 0.0) + float(out[key]) * n
             count += n
