@@ -1,8 +1,12 @@
 """Speed of the EGNN CVAE at the default and the paper size, beside the original implementation.
 
-    python benchmarks/model.py [--sizes default paper] [--steps 5] [--threads N] [--seed 0]
+    python benchmarks/model.py [--sizes default paper w64 w32] [--steps 5] [--threads N] [--seed 0]
 
-Per size, on Panda (7 joints, N = 18 nodes, E = 306 edges per graph):
+Sizes: "default" is ``CVAE()`` (3 layers of width 128), "paper" ``CVAE(**PAPER_CONFIG)`` (5 x 128);
+"w64" and "w32" are the default at width 64 (the default before 2026-12-13) and 32 (the width of
+the CPU training default, conf/model/default.yaml, whose exact training step with its pose term
+benchmarks/train_throughput.py times). Per size, on Panda (7 joints, N = 18 nodes, E = 306 edges
+per graph):
 
 * training step: forward + loss + backward + AdamW (fused, as the training configs use it) on a
   batch of 128 problems (graphs built once, outside the timing);
@@ -41,7 +45,12 @@ from ggik.graph import joints_from_points, partial_graph, problem_graphs
 from ggik.metrics import pose_errors
 from ggik.models import CVAE, PAPER_CONFIG
 
-SIZES = {"default": {}, "paper": PAPER_CONFIG}
+SIZES = {
+    "default": {},
+    "paper": PAPER_CONFIG,
+    "w64": {"hidden_channels": 64},
+    "w32": {"hidden_channels": 32},
+}
 # DESIGN.md section 12: the original GGIK code, paper size, Panda, 2-core CPU, 2 threads
 ORIGINAL = {"train_s": 3.25, "one_goal_s": 0.057, "hundred_goals_s": 9.0}
 
@@ -232,13 +241,10 @@ def main() -> None:
         print(
             f"# target: 32 samples for 1 goal < 50 ms at default size: {'met' if met else 'MISSED'}"
         )
-        r = results["default"]
+    for size, r in results.items():
         met = r["train_ratio"] >= 1 / 3
-        print(f"# target: train rate >= peak / 3 at default size: {'met' if met else 'MISSED'}")
-    if "paper" in results:
-        r = results["paper"]
-        met = r["train_ratio"] >= 1 / 3
-        print(f"# target: train rate >= peak / 3 at paper size: {'met' if met else 'MISSED'}")
+        scope = "target" if size in ("default", "paper") else "no target, for comparison"
+        print(f"# {scope}: train rate >= peak / 3 at {size} size: {'met' if met else 'MISSED'}")
 
 
 if __name__ == "__main__":

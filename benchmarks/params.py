@@ -28,7 +28,11 @@ def main() -> None:
         f"# ggik CVAE parameter counts | torch {torch.__version__} | "
         f"torch_geometric {torch_geometric.__version__} | python {platform.python_version()}"
     )
-    sizes = {"default (3 x 64)": {}, "paper (5 x 128)": dict(PAPER_CONFIG)}
+    d = CVAE()
+    sizes = {
+        f"default ({d.num_layers} x {d.hidden_channels})": {},
+        "paper ({num_layers} x {hidden_channels})".format(**PAPER_CONFIG): dict(PAPER_CONFIG),
+    }
     header = f"{'arch':<6} {'layer@64':>9} {'layer@128':>10}"
     for name in sizes:
         header += f" {name:>18} {'/ egnn':>7}"

@@ -326,9 +326,11 @@ def test_config_round_trip():
 
 def test_default_and_paper_sizes():
     default, paper = CVAE(), CVAE(**PAPER_CONFIG)
-    assert (default.hidden_channels, default.num_layers) == (64, 3)
+    # DESIGN.md section 7's widths; the default has 3 layers instead of the paper's 5
+    assert (default.hidden_channels, default.num_layers) == (128, 3)
     assert (paper.hidden_channels, paper.num_layers) == (128, 5)
-    assert (paper.latent_channels, paper.num_components) == (16, 16)
+    for model in (default, paper):
+        assert (model.latent_channels, model.num_components) == (16, 16)
     n_default = sum(p.numel() for p in default.parameters())
     n_paper = sum(p.numel() for p in paper.parameters())
     assert 1e5 < n_default < n_paper

@@ -397,3 +397,70 @@ def test_egnn_last_layer_builds_only_what_is_read():
     assert not enc.convs[-1].update_pos and enc.convs[-1].update_h
     assert dec.convs[-1].update_pos and not dec.convs[-1].update_h
     assert enc.convs[0].update_pos and enc.convs[0].update_h
+
+
+# -- tall_linear: the row-blocked products of the per-edge MLPs (CPU) ---------------------------
+
+
+@pytest.mark.parametrize("bias", [True, False])
+def test_tall_linear_equals_linear_in_values_and_gradients(bias):
+    from ggik.nn._utils import TALL_BLOCKS, TALL_ROWS, tall_linear
+
+    gen = torch.Generator().manual_seed(0)
+    rows = TALL_ROWS + 4 * TALL_BLOCKS  # over the threshold, divisible: the blocked path
+    x = torch.randn(rows, 7, generator=gen, dtype=torch.float64, requires_grad=True)
+    w = torch.randn(5, 7, generator=gen, dtype=torch.float64, requires_grad=True)
+    b = torch.randn(5, generator=gen, dtype=torch.float64, requires_grad=True) if bias else None
+    g = torch.randn(rows, 5, generator=gen, dtype=torch.float64)
+    inputs = [t for t in (x, w, b) if t is not None]
+    out = tall_linear(x, w, b)
+    assert out.grad_fn.name().startswith(("BaddbmmBackward", "ViewBackward", "BmmBackward"))
+    grads = torch.autograd.grad(out, inputs, g)
+    ref = torch.nn.functional.linear(x, w, b)
+    ref_grads = torch.autograd.grad(ref, inputs, g)
+    assert_close(out, ref, rtol=1e-12, atol=1e-12)
+    for got, want in zip(grads, ref_grads, strict=True):
+        assert_close(got, want, rtol=1e-12, atol=1e-12)
+
+
+def test_tall_linear_falls_back_where_blocks_do_not_apply():
+    from ggik.nn._utils import TALL_BLOCKS, TALL_ROWS, tall_linear
+
+    w, b = torch.randn(3, 4, requires_grad=True), torch.randn(3)
+    for rows in (TALL_ROWS - TALL_BLOCKS, TALL_ROWS + 1):  # short; not divisible by the blocks
+        x = torch.randn(rows, 4, requires_grad=True)
+        out = tall_linear(x, w, b)
+        assert out.grad_fn.name() == "AddmmBackward0"
+        assert_close(out, torch.nn.functional.linear(x, w, b))
+    # no weight gradient to form (inference): exactly F.linear, so results do not depend on
+    # how many rows a batch has
+    x = torch.randn(TALL_ROWS, 4)
+    with torch.no_grad():
+        assert torch.equal(tall_linear(x, w, b), torch.nn.functional.linear(x, w, b))
+    frozen = w.detach()
+    assert torch.equal(tall_linear(x, frozen, b), torch.nn.functional.linear(x, frozen, b))
+
+
+def test_egnn_layer_same_on_the_tall_path(monkeypatch):
+    """A layer on a graph whose edges take the blocked products matches the plain products."""
+    import ggik.nn._utils as utils
+
+    layer = make_layer("egnn", coord_init_gain=1.0)
+    h, pos, edge_index, edge_attr = layer_inputs(12)  # 132 edges
+    h.requires_grad_(True)
+
+    def run():
+        h_out, pos_out = layer(h, pos, edge_index, edge_attr)
+        loss = h_out.square().sum() + pos_out.square().sum()
+        return (h_out, pos_out, *torch.autograd.grad(loss, [h, *layer.parameters()]))
+
+    plain = run()
+    monkeypatch.setattr(utils, "TALL_ROWS", 8)  # every per-edge product is blocked
+    assert edge_index.size(1) % utils.TALL_BLOCKS == 0
+    calls = []
+    baddbmm = torch.baddbmm
+    monkeypatch.setattr(torch, "baddbmm", lambda *a, **k: calls.append(1) or baddbmm(*a, **k))
+    blocked = run()
+    assert len(calls) == 2  # phi_e's second linear and phi_x's first
+    for got, want in zip(blocked, plain, strict=True):
+        assert_close(got, want, rtol=1e-10, atol=1e-12)

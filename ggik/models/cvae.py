@@ -127,7 +127,7 @@ class CVAE(nn.Module):
 
     Args:
         arch (str): layer name in :data:`ggik.nn.LAYERS`. (default: ``"egnn"``)
-        hidden_channels (int): width of every GNN layer. (default: 64)
+        hidden_channels (int): width of every GNN layer. (default: 128)
         num_layers (int): layers per GNN. (default: 3)
         latent_channels (int): L, the latent width per node. (default: 16)
         num_components (int): K, mixture components of the prior. (default: 16)
@@ -150,15 +150,19 @@ class CVAE(nn.Module):
         pose_weight (float): weight of the ``pose`` term in ``loss`` (0: off; needs the
             robots, see :meth:`loss`). (default: 0.0)
 
-    The defaults are the CPU-sized model; :data:`PAPER_CONFIG` gives the paper's (5 layers,
-    width 128). ``cvae.config`` is a plain dict of these arguments: ``CVAE(**cvae.config)``
-    rebuilds the model.
+    The defaults are the paper's widths (DESIGN.md section 7: width 128, L = 16, K = 16) at
+    3 layers instead of 5, so that 32 samples for one goal stay well under 50 ms on a 2-core
+    CPU; :data:`PAPER_CONFIG` gives the paper's 5 layers. (At width 64 the per-edge (E, F)
+    elementwise passes, not the matmuls, set a CPU training step's time.) The CPU training
+    default (``conf/model/default.yaml``) is narrower still, for its time budget.
+    ``cvae.config`` is a plain dict of these arguments: ``CVAE(**cvae.config)`` rebuilds the
+    model.
     """
 
     def __init__(
         self,
         arch: str = "egnn",
-        hidden_channels: int = 64,
+        hidden_channels: int = 128,
         num_layers: int = 3,
         latent_channels: int = 16,
         num_components: int = 16,
@@ -243,6 +247,7 @@ class CVAE(nn.Module):
         return _Graph(graph, role, self.node_channels, self.edge_channels, dtype)
 
     def _scale(self, raw: Tensor) -> Tensor:
+        # raw is a strided slice of the head's output; softplus on it contiguous is ~10x faster
         return F.softplus(raw) + self.min_scale
 
     @staticmethod
