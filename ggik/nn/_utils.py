@@ -83,32 +83,6 @@ def segment_mean(src: Tensor, index: Tensor, dim_size: int) -> Tensor:
     return segment_sum(src, index, dim_size) / count.unsqueeze(-1)
 
 
-# The weight gradient of a tall (E, in) x (E, out) product is a long reduction that MKL spreads
-# badly over a few CPU threads; as a batch of TALL_BLOCKS row blocks it parallelises.
-TALL_ROWS = 4096
-TALL_BLOCKS = 4
-
-
-def tall_linear(x: Tensor, weight: Tensor, bias: Tensor | None = None) -> Tensor:
-    r"""``F.linear(x, weight, bias)`` for a tall 2-D ``x`` (per-edge rows). When autograd will
-    form the weight gradient (CPU, at least :data:`TALL_ROWS` rows, divisible by
-    :data:`TALL_BLOCKS`), the product runs as a ``baddbmm`` over row blocks with the weight
-    broadcast, so that gradient becomes :math:`\sum_b x_b^\top g_b`, one ``bmm`` and a sum,
-    instead of one (in, E) x (E, out) ``mm``: ~1.5x faster on a 2-core CPU here, a few percent
-    of a training step. The values are the same up to float rounding. Everywhere else
-    (inference, other devices, short inputs) it is ``F.linear``, bit for bit.
-    """
-    rows, blocks = x.size(0), TALL_BLOCKS
-    blocked = x.dim() == 2 and x.device.type == "cpu" and rows >= TALL_ROWS
-    blocked = blocked and rows % blocks == 0 and torch.is_grad_enabled() and weight.requires_grad
-    if not blocked:
-        return F.linear(x, weight, bias)
-    x3 = x.view(blocks, rows // blocks, x.size(1))
-    w3 = weight.t().expand(blocks, -1, -1)
-    out = torch.bmm(x3, w3) if bias is None else torch.baddbmm(bias, x3, w3)
-    return out.view(rows, weight.size(0))
-
-
 class PairMLP(nn.Module):
     r"""The edge network :math:`\phi(h_i, h_j, e_{ij}) = \sigma(W_2\,\sigma(W_1 [h_i, h_j,
     e_{ij}] + b_1) + b_2)` of a message-passing layer, with :math:`W_1` stored split as
@@ -151,4 +125,4 @@ class PairMLP(nn.Module):
         if edge_in is not None:
             # in-place ops are not autocast: match pre's dtype (bf16/fp16 under autocast)
             pre = pre.addmm_(edge_in.to(pre.dtype), self.weight_edge.to(pre.dtype))
-        return self.act(tall_linear(self.act(pre), self.lin2.weight, self.lin2.bias))
+        return self.act(self.lin2(self.act(pre)))

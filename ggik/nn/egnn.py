@@ -16,7 +16,6 @@ from ._utils import (
     resolve_act,
     segment_mean,
     segment_sum,
-    tall_linear,
 )
 from .registry import GNNLayer, register_layer
 
@@ -161,8 +160,7 @@ class EGNNLayer(MessagePassing, GNNLayer):
             m = nn.functional.dropout(m, self.dropout, self.training)
         trans = None
         if self.update_pos:
-            hidden = tall_linear(m, self.coord_lin.weight, self.coord_lin.bias)
-            w = self.coord_out(self._act(hidden))
+            w = self.coord_out(self._act(self.coord_lin(m)))
             if self.tanh:
                 w = torch.tanh(w)
             if self.normalize:
