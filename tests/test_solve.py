@@ -377,3 +377,14 @@ def test_solver_runs_on_the_models_cuda_device(tiny_ckpt, panda, goals):
     assert bool(sol.within_limits.all())
     with pytest.raises(ValueError, match="generator is on cpu"):
         solver.solve(panda, goals, generator=torch.Generator())
+
+
+def test_importing_the_solver_does_not_import_lightning():
+    """`import ggik.solve` stays light (Lightning takes ~2 s); GGIK still loads on first use."""
+    code = (
+        "import sys, ggik.solve; assert 'lightning' not in sys.modules, 'eager'; "
+        "from ggik.training import GGIK; assert 'lightning' in sys.modules; print(GGIK.__name__)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "GGIK"
