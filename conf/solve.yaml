@@ -11,6 +11,7 @@ pose_file: null     # or many goals: .csv/.txt rows of 7 (or 16: row-major 4x4) 
 num_samples: 32     # samples drawn per goal (one batched model pass)
 k: null             # keep the best k per goal (null: all num_samples)
 refine: false       # polish each sample with Levenberg-Marquardt inside the joint limits
+distinct: null      # e.g. 0.1: put solutions >= 0.1 rad apart in joint space first (null: off)
 seed: 0             # sampling seed
 device: auto        # auto | cpu | cuda | cuda:N
 show: 5             # solutions printed per goal

@@ -9,7 +9,16 @@ import math
 
 import torch
 
-__all__ = ["pose_errors", "position_error", "rotation_error", "is_success", "M_TO_MM", "RAD_TO_DEG"]
+__all__ = [
+    "pose_errors",
+    "position_error",
+    "rotation_error",
+    "is_success",
+    "wrapped_distances",
+    "greedy_distinct",
+    "M_TO_MM",
+    "RAD_TO_DEG",
+]
 
 M_TO_MM = 1000.0
 RAD_TO_DEG = 180.0 / math.pi
@@ -51,3 +60,22 @@ def is_success(
     return (position_error_m * M_TO_MM <= pos_tol_mm) & (
         rotation_error_rad * RAD_TO_DEG <= rot_tol_deg
     )
+
+
+def wrapped_distances(q: torch.Tensor) -> torch.Tensor:
+    """(B, S, n) -> (B, S, S) joint-space distances, differences wrapped into [−π, π]."""
+    d = q.unsqueeze(-2) - q.unsqueeze(-3)
+    d = torch.remainder(d + math.pi, 2 * math.pi) - math.pi
+    return torch.linalg.vector_norm(d, dim=-1)
+
+
+def greedy_distinct(q: torch.Tensor, mask: torch.Tensor, threshold: float) -> torch.Tensor:
+    """(B, S, n), mask (B, S) -> (B, S) bool: going through the S solutions in order (best
+    first), keep a masked one when it is at least ``threshold`` (rad, see
+    :func:`wrapped_distances`) from every one kept before it."""
+    D = wrapped_distances(q)
+    kept = torch.zeros_like(mask)
+    for s in range(mask.size(-1)):
+        near = (D[:, s] < threshold) & kept
+        kept[:, s] = mask[:, s] & ~near.any(-1)
+    return kept

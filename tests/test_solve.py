@@ -104,6 +104,60 @@ def test_solve_k_keeps_the_best(panda, goals):
     torch.testing.assert_close(best.position_error, full.position_error[:, :3])
 
 
+def test_sort_solutions_distinct_puts_different_successes_first():
+    from ggik.solve.solution import sort_solutions
+
+    # five solutions of one goal, best first: 1 is next to 0, 3 next to 2 (across the +-pi
+    # wrap), 4 is far from all but fails
+    q = torch.tensor([[[0.0, 0.0], [0.01, 0.0], [3.13, 0.0], [-3.13, 0.0], [1.5, 0.0]]])
+    pos_err = torch.tensor([[0.001, 0.002, 0.003, 0.004, 0.5]])
+    args = (q, torch.eye(4).expand(1, 5, 4, 4), pos_err, torch.zeros(1, 5), torch.ones(1, 5) > 0)
+
+    def order(**kw):
+        sol = sort_solutions(*args, RAW_TOL, refined=False, **kw)
+        return [int(i) for i in (sol.position_error[0] * 1000).round()]  # ranks by error, mm
+
+    assert order() == [1, 2, 3, 4, 500]
+    assert order(distinct=0.1) == [1, 3, 2, 4, 500]  # the failing one never moves up
+    assert order(distinct=0.1, k=3) == [1, 3, 2]
+    assert order(distinct=0.005) == [1, 2, 3, 4, 500]  # all far enough apart: plain order
+    assert order(distinct=10.0) == [1, 2, 3, 4, 500]  # only the best is kept
+
+
+def test_solve_distinct_reorders_the_same_samples(panda, goals):
+    from ggik.evaluate import count_distinct, wrapped_distances
+
+    solver = IKSolver(OracleCVAE([panda], noise=2e-3))  # repeats its few IK solutions
+    kwargs = dict(num_samples=12, refine=True)
+    plain = solver.solve(panda, goals, generator=torch.Generator().manual_seed(1), **kwargs)
+    sol = solver.solve(
+        panda, goals, generator=torch.Generator().manual_seed(1), distinct=0.2, **kwargs
+    )
+    # the same samples in another order (compared column by column, sorted)
+    torch.testing.assert_close(sol.q.sort(dim=1).values, plain.q.sort(dim=1).values)
+    counts = count_distinct(sol.q, sol.success, 0.2)
+    assert int(counts.max()) >= 2
+    for b, n in enumerate(counts.tolist()):
+        # the first n are the different successes (pairwise >= 0.2 apart), best first
+        D = wrapped_distances(sol.q[b : b + 1, :n])[0]
+        assert bool((D + torch.eye(n, dtype=D.dtype) * 1e3 >= 0.2).all())
+        assert bool(sol.success[b, :n].all())
+        assert bool((_score(sol)[b, : n - 1] <= _score(sol)[b, 1:n]).all())
+        assert int(count_distinct(plain.q[b : b + 1], plain.success[b : b + 1], 0.2)) == n
+    # k keeps the first k of that order
+    best = solver.solve(
+        panda, goals, generator=torch.Generator().manual_seed(1), distinct=0.2, k=3, **kwargs
+    )
+    torch.testing.assert_close(best.q, sol.q[:, :3])
+
+
+@pytest.mark.parametrize("bad", [0, -0.1, True, "0.1", float("nan")])
+def test_solve_bad_distinct_raises(panda, goals, bad):
+    solver = IKSolver(OracleCVAE([panda]))
+    with pytest.raises(ValueError, match="distinct"):
+        solver.solve(panda, goals, num_samples=4, distinct=bad)
+
+
 def test_solve_refined_meets_tight_tolerance_within_limits(panda, goals):
     solver = IKSolver(OracleCVAE([panda], noise=5e-3))
     sol = solver.solve(panda, goals.float(), num_samples=6, refine=True)
@@ -388,3 +442,20 @@ def test_importing_the_solver_does_not_import_lightning():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "GGIK"
+
+
+def test_cli_distinct_with_the_shipped_model(tmp_path, capsys):
+    from ggik.evaluate import wrapped_distances
+    from ggik.solve.cli import run_solve
+
+    if not pretrained_path().is_file():
+        pytest.skip("no shipped checkpoint in this checkout")
+    args = ("robot=panda", "pose=[0.4,0.1,0.5,0,1,0,0]", "refine=true", "k=5", "device=cpu")
+    plain = run_solve(_compose(*args), output_dir=tmp_path)
+    sol = run_solve(_compose(*args, "distinct=0.1"), output_dir=tmp_path)
+    assert bool(sol.success.all())
+    D = wrapped_distances(sol.q.double())[0] + 1e3 * torch.eye(5, dtype=torch.float64)
+    assert bool((D >= 0.1).all())  # five different solutions
+    near = wrapped_distances(plain.q.double())[0] + 1e3 * torch.eye(5, dtype=torch.float64)
+    assert bool((near < 0.1).any())  # the plain best five hold near-duplicates of this goal
+    assert "5/5 within 1 mm" in capsys.readouterr().out

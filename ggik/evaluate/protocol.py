@@ -19,14 +19,20 @@ Diversity (per problem, then averaged over problems):
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 
 import torch
 
-from ..metrics import M_TO_MM, RAD_TO_DEG, is_success, pose_errors
+from ..metrics import (
+    M_TO_MM,
+    RAD_TO_DEG,
+    greedy_distinct,
+    is_success,
+    pose_errors,
+    wrapped_distances,
+)
 from ..solve.refine import refine as refine_configurations
 from ..solve.solution import RAW_TOL, REFINED_TOL
 
@@ -71,13 +77,6 @@ def per_problem_stats(err: torch.Tensor) -> torch.Tensor:
     return torch.stack([err.mean(-1), err.amin(-1), err.amax(-1), qs[0], qs[1]], -1)
 
 
-def wrapped_distances(q: torch.Tensor) -> torch.Tensor:
-    """(B, S, n) -> (B, S, S) joint-space distances, differences wrapped into [−π, π]."""
-    d = q.unsqueeze(-2) - q.unsqueeze(-3)
-    d = torch.remainder(d + math.pi, 2 * math.pi) - math.pi
-    return torch.linalg.vector_norm(d, dim=-1)
-
-
 def mean_pairwise_distance(q: torch.Tensor, mask: torch.Tensor | None = None) -> torch.Tensor:
     """(B, S, n), mask (B, S) -> (B,) mean distance over pairs of masked solutions (NaN where
     fewer than two)."""
@@ -94,13 +93,7 @@ def mean_pairwise_distance(q: torch.Tensor, mask: torch.Tensor | None = None) ->
 def count_distinct(q: torch.Tensor, mask: torch.Tensor, threshold: float) -> torch.Tensor:
     """(B, S, n), mask (B, S) -> (B,) long: masked solutions kept greedily in order (best first)
     when at least ``threshold`` (rad, see :func:`wrapped_distances`) from all kept ones."""
-    D = wrapped_distances(q)
-    B, S = mask.shape
-    kept = torch.zeros(B, S, dtype=torch.bool, device=q.device)
-    for s in range(S):
-        near = (D[:, s] < threshold) & kept
-        kept[:, s] = mask[:, s] & ~near.any(-1)
-    return kept.sum(-1)
+    return greedy_distinct(q, mask, threshold).sum(-1)
 
 
 @dataclass

@@ -204,6 +204,7 @@ def run_solve(cfg, output_dir: Path | None = None) -> IKSolution:
         k=None if cfg.get("k") is None else int(cfg.k),
         refine=bool(cfg.refine),
         generator=generator,
+        distinct=None if cfg.get("distinct") is None else float(cfg.distinct),
     )
     if solver.device.type == "cuda":
         torch.cuda.synchronize(solver.device)

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import torch
 
-from ..metrics import M_TO_MM, RAD_TO_DEG, is_success
+from ..metrics import M_TO_MM, RAD_TO_DEG, greedy_distinct, is_success
 
 __all__ = ["IKSolution", "RAW_TOL", "REFINED_TOL", "sort_solutions"]
 
@@ -102,6 +102,7 @@ def sort_solutions(
     refined: bool,
     k: int | None = None,
     out_dtype: torch.dtype | None = None,
+    distinct: float | None = None,
 ) -> IKSolution:
     """Sort each goal's samples best first, keep the best ``k`` and build an :class:`IKSolution`.
 
@@ -109,6 +110,9 @@ def sort_solutions(
         q: (B, L, dof); T_ee: (B, L, 4, 4); position_error, rotation_error, within_limits: (B, L).
         k: number to keep (all when None).
         out_dtype: floating dtype of the returned tensors (default: that of ``q``).
+        distinct: a joint-space distance (rad, :func:`ggik.metrics.wrapped_distances`): the
+            successful solutions that are at least this far from every better one kept
+            (greedy, best first) come first, then all the others, each group best first.
     """
     tol_mm, tol_deg = tolerance
     score = torch.maximum(
@@ -117,6 +121,18 @@ def sort_solutions(
     # NaN (a degenerate sample) sorts last instead of poisoning the order.
     score = torch.nan_to_num(score, nan=float("inf"))
     order = torch.sort(score, dim=-1, stable=True).indices
+    if distinct is not None:
+        q_sorted = torch.gather(q, 1, order.unsqueeze(-1).expand(q.shape))
+        ok = is_success(
+            torch.gather(position_error, 1, order),
+            torch.gather(rotation_error, 1, order),
+            tol_mm,
+            tol_deg,
+        )
+        kept = greedy_distinct(q_sorted, ok, distinct)
+        # stable: the kept ones keep their order, and so do the rest after them
+        regroup = torch.sort((~kept).to(torch.uint8), dim=1, stable=True).indices
+        order = torch.gather(order, 1, regroup)
     if k is not None:
         order = order[:, :k]
 

@@ -190,6 +190,7 @@ class IKSolver:
         generator: torch.Generator | None = None,
         max_refine_iters: int = 100,
         max_graphs_per_pass: int = 4096,
+        distinct: float | None = None,
     ) -> IKSolution:
         """Algorithm 1: sample ``num_samples`` configurations per goal, keep the best ``k``.
 
@@ -205,6 +206,12 @@ class IKSolver:
             generator: a ``torch.Generator`` on the model's device for reproducible samples.
             max_refine_iters: iteration cap of the refinement.
             max_graphs_per_pass: memory bound, see :meth:`sample_configurations`.
+            distinct: prefer different solutions (``None``: plain best-first order). A
+                joint-space distance in radians (norm of the joint differences, each wrapped
+                into [-pi, pi]): going best first, a successful solution at least this far
+                from every one kept before it is kept; the kept ones come first, then the
+                rest, so the best ``k`` holds as many different solutions as the samples
+                have (refined samples often converge onto the same few).
         Returns:
             :class:`IKSolution` with ``q`` (B, S, dof), errors and ``success`` (B, S), sorted
             best first, S = k or L, on the model's device. Success means within 1 cm and 1°
@@ -213,12 +220,16 @@ class IKSolver:
             solutions with ``success=False``.
         Raises:
             GoalError: a goal of the wrong shape, with NaN/inf, or not a rigid transform.
-            ValueError: num_samples < 1, or k outside 1..num_samples.
+            ValueError: num_samples < 1, k outside 1..num_samples, or distinct <= 0.
         """
         if not isinstance(num_samples, int) or num_samples < 1:
             raise ValueError(f"num_samples must be a positive integer, got {num_samples!r}")
         if k is not None and not (isinstance(k, int) and 1 <= k <= num_samples):
             raise ValueError(f"k must be None or an integer in 1..{num_samples}, got {k!r}")
+        if distinct is not None and not (
+            isinstance(distinct, (int, float)) and not isinstance(distinct, bool) and distinct > 0
+        ):
+            raise ValueError(f"distinct must be None or a distance > 0 (rad), got {distinct!r}")
         if generator is not None and torch.device(generator.device) != self.device:
             raise ValueError(
                 f"generator is on {generator.device}, but the model runs on {self.device}: "
@@ -251,4 +262,5 @@ class IKSolver:
             refined=refine,
             k=k,
             out_dtype=out_dtype,
+            distinct=None if distinct is None else float(distinct),
         )
