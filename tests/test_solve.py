@@ -398,6 +398,8 @@ def test_pose_file_csv_formats(tmp_path):
             "not found",
         ),
         (["robot=panda", "pose=[0.4,0,0.5,1,0,0,0]", "device=tpu"], ValueError, "device"),
+        (["robot=panda", "pose=[0.4,0,0.5,1,0,0,0]", "distinct=abc"], ValueError, "radians"),
+        (["robot=panda", "pose=[0.4,0,0.5,1,0,0,0]", "distinct=-1"], ValueError, "> 0"),
     ],
 )
 def test_cli_bad_input_errors(tiny_ckpt, tmp_path, args, error, message):

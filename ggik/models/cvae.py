@@ -247,7 +247,9 @@ class CVAE(nn.Module):
         return _Graph(graph, role, self.node_channels, self.edge_channels, dtype)
 
     def _scale(self, raw: Tensor) -> Tensor:
-        # raw is a strided slice of the head's output; softplus on it contiguous is ~10x faster
+        # raw is a strided slice of the head's output. softplus of a contiguous copy is ~13x
+        # faster, but vectorised kernels round by an element's position in the tensor, and a
+        # batch of goals must sample exactly what each goal alone does.
         return F.softplus(raw) + self.min_scale
 
     @staticmethod

@@ -178,6 +178,15 @@ def _goals_from_cfg(cfg) -> torch.Tensor:
     return pose_from_xyz_quat(arr.reshape(-1, 7) if arr.size % 7 == 0 else arr)
 
 
+def _distinct_from_cfg(cfg) -> float | None:
+    value = cfg.get("distinct")
+    if value is None:
+        return None
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return float(value)
+    raise ValueError(f"distinct={value!r}: expected a joint-space distance in radians, or null")
+
+
 def load_solver(ckpt, device: torch.device):
     """A solver from ``ckpt`` (a path), or the pretrained one when ``ckpt`` is None."""
     from .solver import IKSolver
@@ -204,7 +213,7 @@ def run_solve(cfg, output_dir: Path | None = None) -> IKSolution:
         k=None if cfg.get("k") is None else int(cfg.k),
         refine=bool(cfg.refine),
         generator=generator,
-        distinct=None if cfg.get("distinct") is None else float(cfg.distinct),
+        distinct=_distinct_from_cfg(cfg),
     )
     if solver.device.type == "cuda":
         torch.cuda.synchronize(solver.device)
