@@ -178,15 +178,6 @@ def _goals_from_cfg(cfg) -> torch.Tensor:
     return pose_from_xyz_quat(arr.reshape(-1, 7) if arr.size % 7 == 0 else arr)
 
 
-def _distinct_from_cfg(cfg) -> float | None:
-    value = cfg.get("distinct")
-    if value is None:
-        return None
-    if isinstance(value, (int, float)) and not isinstance(value, bool):
-        return float(value)
-    raise ValueError(f"distinct={value!r}: expected a joint-space distance in radians, or null")
-
-
 def load_solver(ckpt, device: torch.device):
     """A solver from ``ckpt`` (a path), or the pretrained one when ``ckpt`` is None."""
     from .solver import IKSolver
@@ -213,7 +204,7 @@ def run_solve(cfg, output_dir: Path | None = None) -> IKSolution:
         k=None if cfg.get("k") is None else int(cfg.k),
         refine=bool(cfg.refine),
         generator=generator,
-        distinct=_distinct_from_cfg(cfg),
+        distinct=cfg.get("distinct"),  # checked by the solver
     )
     if solver.device.type == "cuda":
         torch.cuda.synchronize(solver.device)

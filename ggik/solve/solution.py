@@ -120,36 +120,29 @@ def sort_solutions(
     )
     # NaN (a degenerate sample) sorts last instead of poisoning the order.
     score = torch.nan_to_num(score, nan=float("inf"))
+    success = is_success(position_error, rotation_error, tol_mm, tol_deg)
     order = torch.sort(score, dim=-1, stable=True).indices
-    if distinct is not None:
-        q_sorted = torch.gather(q, 1, order.unsqueeze(-1).expand(q.shape))
-        ok = is_success(
-            torch.gather(position_error, 1, order),
-            torch.gather(rotation_error, 1, order),
-            tol_mm,
-            tol_deg,
-        )
-        kept = greedy_distinct(q_sorted, ok, distinct)
-        # stable: the kept ones keep their order, and so do the rest after them
-        regroup = torch.sort((~kept).to(torch.uint8), dim=1, stable=True).indices
-        order = torch.gather(order, 1, regroup)
-    if k is not None:
-        order = order[:, :k]
 
-    def take(x):
+    def take(x, order):
         idx = order.reshape(order.shape + (1,) * (x.ndim - 2)).expand(order.shape + x.shape[2:])
         return torch.gather(x, 1, idx)
 
+    if distinct is not None:
+        kept = greedy_distinct(take(q, order), take(success, order), distinct)
+        # stable: the kept ones keep their order, and so do the rest after them
+        order = take(order, torch.sort((~kept).to(torch.uint8), dim=1, stable=True).indices)
+    if k is not None:
+        order = order[:, :k]
+
     dtype = out_dtype or q.dtype
-    position_error, rotation_error = take(position_error), take(rotation_error)
-    success = is_success(position_error, rotation_error, tol_mm, tol_deg)
+    position_error, rotation_error = take(position_error, order), take(rotation_error, order)
     return IKSolution(
-        q=take(q).to(dtype),
+        q=take(q, order).to(dtype),
         position_error=position_error.to(dtype),
         rotation_error=rotation_error.to(dtype),
-        success=success,
-        within_limits=take(within_limits),
-        T_ee=take(T_ee).to(dtype),
+        success=take(success, order),
+        within_limits=take(within_limits, order),
+        T_ee=take(T_ee, order).to(dtype),
         tolerance=tuple(tolerance),
         refined=refined,
     )

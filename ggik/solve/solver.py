@@ -229,7 +229,9 @@ class IKSolver:
         if distinct is not None and not (
             isinstance(distinct, (int, float)) and not isinstance(distinct, bool) and distinct > 0
         ):
-            raise ValueError(f"distinct must be None or a distance > 0 (rad), got {distinct!r}")
+            raise ValueError(
+                f"distinct must be None or a joint-space distance > 0 in radians, got {distinct!r}"
+            )
         if generator is not None and torch.device(generator.device) != self.device:
             raise ValueError(
                 f"generator is on {generator.device}, but the model runs on {self.device}: "
