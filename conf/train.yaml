@@ -21,7 +21,7 @@ seed: 0
 ckpt_path: null
 # Fine-tune: start from the weights of this checkpoint (same model settings), new run state.
 init_from: null
-# torch CPU threads: a number, or auto = the cores not already busy (1-minute load average).
+# torch CPU threads: a number, or auto = the CPU cores this process may run on (its affinity).
 threads: auto
 # Also evaluate the best checkpoint on the fixed test set after training.
 test: false

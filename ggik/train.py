@@ -174,22 +174,23 @@ def _init_weights(module, path: str) -> None:
 
 
 def set_threads(option) -> int:
-    """Set torch's intra-op threads: a number, or ``"auto"``/None = the cores not already busy
-    (by the 1-minute load average). On a shared small CPU, more threads than free cores make
-    OpenMP threads wait for each other and can slow training down many times over."""
+    """Set torch's intra-op threads: a positive number, or ``"auto"``/None = the CPU cores this
+    process may run on (its affinity mask, e.g. as limited by ``taskset`` or a container).
+    ``auto`` does not look at the load: what ran minutes before must not change a run."""
     import torch
 
     if option in (None, "auto"):
         try:
-            cores = len(os.sched_getaffinity(0))
+            n = len(os.sched_getaffinity(0))
         except AttributeError:  # not on Linux
-            cores = os.cpu_count() or 1
-        busy = os.getloadavg()[0] if hasattr(os, "getloadavg") else 0.0
-        n = max(1, min(cores, int(cores - busy + 0.5)))
+            n = os.cpu_count() or 1
     else:
-        n = int(option)
-        if n < 1:
-            raise TrainError(f"threads must be a positive number or auto, got {option!r}")
+        try:
+            n = int(option)
+        except (TypeError, ValueError):
+            n = 0
+        if n < 1 or isinstance(option, bool) or str(n) != str(option).strip():
+            raise TrainError(f"threads must be a positive integer or auto, got {option!r}")
     torch.set_num_threads(n)
     return n
 
@@ -231,7 +232,9 @@ def train(cfg, callbacks: list | None = None) -> dict:
         callbacks: extra Lightning callbacks (tests use them to watch a run).
     Returns:
         a dict with ``metrics`` (final validation metrics as floats), ``best_ckpt``,
-        ``last_ckpt``, ``output_dir``, ``global_step``, ``seconds``.
+        ``last_ckpt``, ``output_dir``, ``global_step``, ``seconds`` (the whole call),
+        ``fit_seconds`` (training and validation), also written to ``summary.json`` in the
+        run directory.
     Raises:
         TrainError, RobotError, CheckpointError (all ValueError): bad input, one message each.
     """
@@ -284,7 +287,9 @@ def train(cfg, callbacks: list | None = None) -> dict:
     loggers = _make_loggers(cfg)
     all_callbacks = _make_callbacks(cfg, has_logger=bool(loggers)) + list(callbacks or [])
     trainer = instantiate(cfg.trainer, callbacks=all_callbacks, logger=loggers or False)
+    t_fit = time.perf_counter()
     trainer.fit(module, datamodule=datamodule, ckpt_path=ckpt_path or None)
+    fit_seconds = time.perf_counter() - t_fit
 
     checkpoint = trainer.checkpoint_callback
     best = getattr(checkpoint, "best_model_path", "") or None
@@ -302,6 +307,7 @@ def train(cfg, callbacks: list | None = None) -> dict:
         "global_step": int(trainer.global_step),
         "epochs": int(trainer.current_epoch),
         "seconds": time.perf_counter() - t0,
+        "fit_seconds": fit_seconds,
         "interrupted": bool(trainer.interrupted),
         "robots": [r.name for r in datamodule.robots],
         "val_problems": len(datamodule.val_set) if datamodule.val_set is not None else 0,
@@ -315,8 +321,19 @@ def train(cfg, callbacks: list | None = None) -> dict:
             k: float(v) for k, v in trainer.callback_metrics.items() if k.startswith("test/")
         }
     if trainer.is_global_zero:
+        _write_json(Path(cfg.paths.output_dir) / "summary.json", result)
         print(format_summary(result), flush=True)
     return result
+
+
+def _write_json(path: Path, data: dict) -> None:
+    """Write ``data`` as JSON beside, then move it into place (never a half-written file)."""
+    import json
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(data, indent=1, default=str))
+    os.replace(tmp, path)
 
 
 def format_summary(result: dict) -> str:

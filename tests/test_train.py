@@ -406,9 +406,14 @@ def test_thread_setting():
     before = torch.get_num_threads()
     try:
         assert set_threads(1) == 1 and torch.get_num_threads() == 1
+        # auto = the cores this process may use, whatever the load is
         n = set_threads("auto")
-        assert 1 <= n <= (os.cpu_count() or 1) and torch.get_num_threads() == n
-        with pytest.raises(TrainError, match="threads"):
-            set_threads(0)
+        assert n == len(os.sched_getaffinity(0)) and torch.get_num_threads() == n
+        with pytest.MonkeyPatch.context() as mp:  # a machine that just ran the test suite
+            mp.setattr(os, "getloadavg", lambda: (2.0, 2.0, 2.0))
+            assert set_threads("auto") == n
+        for bad in (0, -1, "two", 1.5, True):
+            with pytest.raises(TrainError, match="threads"):
+                set_threads(bad)
     finally:
         torch.set_num_threads(before)

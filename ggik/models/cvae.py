@@ -12,10 +12,15 @@ from torch_geometric.data import Batch, Data
 from torch_geometric.utils import scatter
 
 from ..nn import GNN
-from ..nn._utils import check_bool, check_float, check_positive_int
+from ..nn._utils import check_bool, check_choice, check_float, check_positive_int
 from ..nn.registry import _layer_class
 
-__all__ = ["CVAE", "PAPER_CONFIG"]
+__all__ = ["CVAE", "PAPER_CONFIG", "MIXTURES", "STARTS"]
+
+#: how the prior's mixture component is chosen: per node, or one per graph for all its nodes
+MIXTURES = ("node", "graph")
+#: where the decoder starts the unknown nodes: at the origin p0, or along base-goal segments
+STARTS = ("origin", "chain")
 
 _HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
 
@@ -79,6 +84,33 @@ class _Graph:
     @property
     def num_nodes(self) -> int:
         return self.pos.size(0)
+
+    def chain_start(self) -> Tensor:
+        """Positions with every unknown node moved from the origin onto the segment between its
+        base anchor and its goal anchor: the node of frame i (of n) at fraction i/n, from p0
+        to pn for p_i and from q0 to qn for q_i (the node order of ``ggik.graph.points``).
+        Built from anchors only, so it is E(3)-equivariant."""
+        if self.known is None:
+            raise ValueError("partial graph has no 'known_node' field (start='chain')")
+        device = self.pos.device
+        start = self.ptr[self.batch]  # first node of each node's graph
+        local = torch.arange(self.num_nodes, device=device) - start
+        sizes = (self.ptr[1:] - self.ptr[:-1])[self.batch]
+        # N = 2n + 4 (+1 with r_n, the only EE node beyond pn, qn): the graph's known EE
+        # anchors are its last 2 or 3 nodes, so count its known nodes past the 4 base ones.
+        known_count = scatter(self.known.long(), self.batch, dim=0, dim_size=self.num_graphs)
+        has_rn = (known_count[self.batch] - 4) > 2
+        dof = (sizes - 4 - has_rn.long()) // 2
+        frame = (local - 4).div(2, rounding_mode="floor") + 1  # i of p_i / q_i
+        is_q = (local - 4).remainder(2)
+        base_anchor = start + 3 * is_q  # p0 or q0
+        goal_anchor = start + 2 * dof + 2 + is_q  # pn or qn
+        t = (frame.to(self.pos.dtype) / dof.clamp_min(1).to(self.pos.dtype)).unsqueeze(-1)
+        unknown = ~self.known.view(-1)
+        base_anchor = torch.where(unknown, base_anchor, 0)
+        goal_anchor = torch.where(unknown, goal_anchor, 0)
+        init = (1 - t) * self.pos[base_anchor] + t * self.pos[goal_anchor]
+        return torch.where(unknown.unsqueeze(-1), init, self.pos)
 
 
 class CVAE(nn.Module):
@@ -177,6 +209,10 @@ class CVAE(nn.Module):
         fix_anchors: bool = False,
         decoder_layers: int | None = None,
         pose_weight: float = 0.0,
+        mixture: str = "node",
+        recon_sigma: float | str = 1.0,
+        start: str = "origin",
+        decoder_passes: int = 1,
     ):
         super().__init__()
         _layer_class(arch)  # unknown names fail here, with the list of registered ones
@@ -200,6 +236,18 @@ class CVAE(nn.Module):
             check_positive_int("decoder_layers", decoder_layers)
         self.decoder_layers = decoder_layers
         self.pose_weight = check_float("pose_weight", pose_weight, 0.0, math.inf)
+        self.mixture = check_choice("mixture", mixture, MIXTURES)
+        if recon_sigma == "learned":
+            self.recon_sigma = recon_sigma
+            # log sigma (metres) of the likelihood, learned with the rest; starts at 1 m
+            self.log_recon_sigma = nn.Parameter(torch.zeros(()))
+        else:
+            self.recon_sigma = check_float("recon_sigma", recon_sigma, 0.0, math.inf)
+            if self.recon_sigma <= 0.0:
+                raise ValueError(f"recon_sigma must be > 0 or 'learned', got {recon_sigma!r}")
+            self.log_recon_sigma = None
+        self.start = check_choice("start", start, STARTS)
+        self.decoder_passes = check_positive_int("decoder_passes", decoder_passes)
 
         L, K = latent_channels, num_components
         common = dict(
@@ -234,11 +282,17 @@ class CVAE(nn.Module):
             "fix_anchors": self.fix_anchors,
             "decoder_layers": self.decoder_layers,
             "pose_weight": self.pose_weight,
+            "mixture": self.mixture,
+            "recon_sigma": self.recon_sigma,
+            "start": self.start,
+            "decoder_passes": self.decoder_passes,
         }
 
     def reset_parameters(self) -> None:
         for gnn in (self.encoder, self.prior_net, self.decoder):
             gnn.reset_parameters()
+        if self.log_recon_sigma is not None:
+            nn.init.zeros_(self.log_recon_sigma)
 
     # -- the three networks ------------------------------------------------------------------
 
@@ -268,6 +322,10 @@ class CVAE(nn.Module):
         K, L = self.num_components, self.latent_channels
         logits, rest = out.split([K, 2 * K * L], dim=-1)
         mu, raw = rest.view(-1, K, 2 * L).chunk(2, dim=-1)
+        if self.mixture == "graph":
+            # one set of weights per graph (mean of its nodes' logits), repeated on its nodes
+            pooled = scatter(logits, g.batch, dim=0, dim_size=g.num_graphs, reduce="mean")
+            logits = pooled[g.batch]
         return logits.log_softmax(dim=-1), mu, self._scale(raw)
 
     def _decode(self, z: Tensor, g: _Graph, replicas: int = 1) -> Tensor:
@@ -287,9 +345,15 @@ class CVAE(nn.Module):
             batch = (batch.unsqueeze(0) + (offsets * g.num_graphs).view(-1, 1)).view(-1)
             h, pos = h.repeat(replicas, 1), pos.repeat(replicas, 1)
             edge_feat = edge_feat.repeat(replicas, 1)
+        if self.start == "chain":
+            pos = g.chain_start()
+            if replicas > 1:
+                pos = pos.repeat(replicas, 1)
         x = torch.cat([z, h], dim=-1)
-        _, pos_hat = self.decoder(x, pos, edge_index, edge_feat, batch, fixed=fixed)
-        return pos_hat
+        for _ in range(self.decoder_passes):
+            # later passes refine the previous pass's positions with the same weights
+            _, pos = self.decoder(x, pos, edge_index, edge_feat, batch, fixed=fixed)
+        return pos
 
     def posterior(self, full: Data | Batch) -> tuple[Tensor, Tensor]:
         """q(z | G): ``(mu, sigma)``, each (N, latent_channels), for a complete graph (batch)."""
@@ -310,14 +374,29 @@ class CVAE(nn.Module):
 
     # -- training ----------------------------------------------------------------------------
 
-    def _kl(self, mu_q, sigma_q, log_pi, mu_p, sigma_p, eps) -> tuple[Tensor, Tensor]:
-        """Monte Carlo KL per node. eps (S, N, L) -> z (S, N, L), KL (N,)."""
+    def _kl(self, g: _Graph, mu_q, sigma_q, log_pi, mu_p, sigma_p, eps) -> tuple[Tensor, Tensor]:
+        """Monte Carlo KL per graph. eps (S, N, L) -> z (S, N, L), KL (B,)."""
         z = mu_q + sigma_q * eps
         log_q = (-0.5 * eps.square() - sigma_q.log() - _HALF_LOG_2PI).sum(-1)  # (S, N)
         u = (z.unsqueeze(-2) - mu_p) / sigma_p  # (S, N, K, L)
         log_comp = (-0.5 * u.square() - sigma_p.log() - _HALF_LOG_2PI).sum(-1)  # (S, N, K)
-        log_p = torch.logsumexp(log_pi + log_comp, dim=-1)
-        return z, (log_q - log_p).mean(0)
+        B = g.num_graphs
+        if self.mixture == "graph":
+            # p(z) = sum_k pi_k prod_i N(z_i; mu_ik, sigma_ik): components over whole graphs
+            log_comp = scatter(log_comp, g.batch, dim=1, dim_size=B, reduce="sum")  # (S, B, K)
+            log_pi = log_pi[g.ptr[:-1]]  # (B, K), the same on every node of a graph
+            log_p = torch.logsumexp(log_pi + log_comp, dim=-1)  # (S, B)
+            log_q = scatter(log_q, g.batch, dim=1, dim_size=B, reduce="sum")
+            return z, (log_q - log_p).mean(0)
+        log_p = torch.logsumexp(log_pi + log_comp, dim=-1)  # (S, N)
+        kl_node = (log_q - log_p).mean(0)
+        return z, scatter(kl_node, g.batch, dim=0, dim_size=B, reduce="sum")
+
+    def _log_recon_sigma(self, like: Tensor) -> Tensor:
+        """log of the likelihood's standard deviation (metres), a scalar like ``like``."""
+        if self.log_recon_sigma is not None:
+            return self.log_recon_sigma.to(like.dtype)
+        return like.new_tensor(math.log(self.recon_sigma))
 
     def loss(
         self,
@@ -353,7 +432,7 @@ class CVAE(nn.Module):
             device=mu_q.device,
             dtype=mu_q.dtype,
         )
-        z, kl_node = self._kl(mu_q, sigma_q, log_pi, mu_p, sigma_p, eps)
+        z, kl_graph = self._kl(gp, mu_q, sigma_q, log_pi, mu_p, sigma_p, eps)
         pos_hat = self._decode(z[0], gp)
 
         sq_err = (pos_hat - gf.pos).square().sum(-1)  # (N,)
@@ -363,15 +442,21 @@ class CVAE(nn.Module):
             weighted = scatter(weight * sq_err, gf.batch, dim=0, dim_size=B, reduce="sum")
         else:
             weighted = sse
-        kl_graph = scatter(kl_node, gf.batch, dim=0, dim_size=B, reduce="sum")
-        recon = 0.5 * weighted.mean()
+        log_sigma = self._log_recon_sigma(sse)
+        inv_var = torch.exp(-2.0 * log_sigma)
+        nodes_per_graph = N / B
+        # the learned scale's own term (3N log sigma) keeps sigma from growing without bound
+        recon = 0.5 * inv_var * weighted.mean()
+        if self.log_recon_sigma is not None:
+            recon = recon + 3 * nodes_per_graph * log_sigma
         kl = kl_graph.mean()
         if self.free_bits > 0.0:
-            kl_term = kl_node.mean().clamp_min(self.free_bits) * (N / B)
+            kl_term = (kl_graph.sum() / N).clamp_min(self.free_bits) * nodes_per_graph
         else:
             kl_term = kl
-        nodes_per_graph = N / B
-        elbo = -(0.5 * sse.mean() + 3 * _HALF_LOG_2PI * nodes_per_graph + kl)
+        elbo = -(
+            0.5 * inv_var * sse.mean() + 3 * nodes_per_graph * (_HALF_LOG_2PI + log_sigma) + kl
+        )
         loss = recon + self.beta * kl_term
         out = {"recon": recon, "kl": kl, "elbo": elbo}
         if self.pose_weight > 0.0:
@@ -422,6 +507,8 @@ class CVAE(nn.Module):
             ]
         )[local]  # (N, S, L + 1)
         eps, u = noise[..., :L], torch.special.ndtr(noise[..., L])
+        if self.mixture == "graph":
+            u = u[g.ptr[:-1]][g.batch]  # one component per graph and sample: its first node's
         cdf = log_pi.exp().cumsum(-1)
         comp = torch.searchsorted(cdf, u.contiguous()).clamp_max(self.num_components - 1)
         idx = comp.unsqueeze(-1).expand(N, S, L)

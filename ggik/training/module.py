@@ -72,6 +72,9 @@ class GGIK(pl.LightningModule):
       (the checkpoint monitor), ``val/pos_err_mm_mean``: mean over problems and samples,
       ``val/pos_err_mm_min_mean``: mean over problems of the best;
     - ``val/rot_err_deg`` and ``val/rot_err_deg_mean`` likewise for the rotation error;
+    - ``val/posterior_pos_err_mm``: median over problems of the position error of the
+      decoding of the posterior mean (:meth:`posterior_errors`: the decoder's precision when
+      the latent encodes the problem's own solution);
     - ``val/success``: share of problems with a sample within ``pos_tol_mm`` and
       ``rot_tol_deg``;
     - ``val/random_*``: the same for ``num_samples`` configurations drawn uniformly within the
@@ -253,6 +256,27 @@ class GGIK(pl.LightningModule):
         q = joints_from_points(robot, pos, T_goal[:, None])  # (B, S, dof)
         return pose_errors(robot.fk(q), T_goal[:, None])
 
+    @torch.no_grad()
+    def posterior_errors(self, robot, full, partial, T_goal: torch.Tensor):
+        """Pose errors (B,) of the decoding of the posterior mean: the joints recovered from
+        ``decode(mu_q, partial)``, where ``mu_q`` encodes the problem's own solution. It shows
+        how precise the decoder is when the latent is right, whatever the prior does.
+
+        Returns:
+            position errors (B,) metres and rotation errors (B,) radians, float64.
+        """
+        from ..graph import joints_from_points
+
+        B = T_goal.shape[0]
+        with torch.autocast(device_type=self.device.type, enabled=False):
+            mu, _ = self.cvae.posterior(full)
+            pos = self.cvae.decode(mu, partial)
+        pos = pos.reshape(B, -1, 3).double()
+        T_goal = T_goal.to(device=pos.device, dtype=torch.float64)
+        robot = robot.to(pos.device)
+        q = joints_from_points(robot, pos, T_goal)  # (B, dof)
+        return pose_errors(robot.fk(q), T_goal)
+
     @staticmethod
     def random_errors(robot, T_goal: torch.Tensor, num_samples: int, generator):
         """Chance level: pose errors (B, S) of S configurations uniform within the limits."""
@@ -277,11 +301,13 @@ class GGIK(pl.LightningModule):
         pos_err, rot_err = self.sample_errors(robot, partial, T_goal, S, gen)
         gen = make_generator(seed, prefix, "random", batch_idx)
         rand_pos, rand_rot = self.random_errors(robot, T_goal, S, gen)
+        post_pos, _ = self.posterior_errors(robot, full, partial, T_goal)
         self._val_records.append(
             {
                 "robot": robot.name,
                 "pos": pos_err.cpu(),
                 "rot": rot_err.cpu(),
+                "post_pos": post_pos.cpu(),
                 "rand_pos": rand_pos.cpu(),
                 "rand_rot": rand_rot.cpu(),
             }
@@ -338,6 +364,9 @@ def summarize_errors(records: list[dict], val_cfg: Mapping) -> dict[str, float]:
         "random_success": rand_ok.any(-1).double().mean().item(),
         "vs_random": rand_best / best if best > 0 else math.inf,
     }
+    if all("post_pos" in r for r in records):
+        post = torch.cat([r["post_pos"] for r in records])
+        metrics["posterior_pos_err_mm"] = post.median().item() * M_TO_MM
     for name in dict.fromkeys(r["robot"] for r in records):
         mine = [r for r in records if r["robot"] == name]
         p = torch.cat([r["pos"] for r in mine]).min(-1).values.median().item() * M_TO_MM

@@ -1,0 +1,230 @@
+"""Accuracy per CPU-hour: train model variants for a fixed budget and compare them in one table.
+
+    python benchmarks/accuracy.py --variants default sigma10 --seeds 0 1 --robots ur10 panda \
+        [--steps 3000] [--jobs 2] [--threads 1] [--out runs/accuracy] [--set key=value ...]
+    python benchmarks/accuracy.py --list                      # the named variants
+    python benchmarks/accuracy.py --summarize runs/accuracy   # the table of finished runs again
+
+Every run is a real ``python -m ggik.train`` process (the default config plus the variant's
+Hydra overrides) on one robot and one seed, for ``--steps`` steps (cosine schedule over exactly
+that many), with ``--threads`` torch threads; ``--jobs`` runs go side by side (on a 2-core
+machine: 2 runs of 1 thread each use it best). After training, the final validation (256 fixed
+goals per robot, 32 samples each, the protocol of ``val/pos_err_mm``) gives per run:
+
+* ``best32``: median over goals of the best-of-32 position error (mm), the training monitor;
+* ``mean``: mean position error over all goals and samples (mm);
+* ``post``: median position error of the decoding of the posterior mean (mm), i.e. the
+  decoder's precision when the latent is the problem's own (``val/posterior_pos_err_mm``);
+* ``rot``: median best-of-32 rotation error (degrees);
+* ``steps/s`` (training steps over the training loop's wall time) and ``wall`` (seconds of
+  the whole process, validation included).
+
+The table shows the mean over seeds with the spread (max - min) of ``best32``; one run's noise
+on this machine is as large as many effects, so compare variants with >= 2 seeds, run in the
+same invocation. Results land in ``--out`` (one run directory each, ``results.csv`` and
+``results.md``); a run whose directory already holds a finished result is not trained again.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+#: named variants: Hydra overrides on top of the default config (``--set`` adds to all)
+VARIANTS: dict[str, list[str]] = {
+    "default": [],
+    "paper_objective": ["model.fix_anchors=false", "model.pose_weight=0", "model.free_bits=0"],
+    "sigma10": ["model.recon_sigma=0.1"],
+    "sigma3": ["model.recon_sigma=0.03"],
+    "sigma_learned": ["model.recon_sigma=learned"],
+    "graph_mixture": ["model.mixture=graph"],
+    "chain_start": ["model.start=chain"],
+    "passes2": ["model.decoder_passes=2"],
+    "layers5": ["model.num_layers=5"],
+    "width64": ["model.hidden_channels=64"],
+    "batch64": ["data.batch_size=64"],
+    "lr4e-3": ["optim.optimizer.lr=4e-3"],
+}
+
+METRICS = {
+    "best32": "val/pos_err_mm",
+    "mean": "val/pos_err_mm_mean",
+    "post": "val/posterior_pos_err_mm",
+    "rot": "val/rot_err_deg",
+    "random": "val/random_pos_err_mm",
+}
+
+
+def run_dir(out: Path, variant: str, robot: str, seed: int) -> Path:
+    return out / f"{variant}-{robot}-s{seed}"
+
+
+def overrides(variant: list[str], robot: str, seed: int, steps: int, threads: int, extra):
+    epochs, per_epoch = (steps // 1000, 1000) if steps % 1000 == 0 else (1, steps)
+    return [
+        f"data.robots=[{robot}]",
+        f"seed={seed}",
+        f"threads={threads}",
+        f"data.steps_per_epoch={per_epoch}",
+        f"trainer.max_epochs={epochs}",
+        "trainer.max_time=null",
+        "trainer.enable_progress_bar=false",
+        "logger=csv",
+        *extra,
+        *variant,
+    ]
+
+
+def train_one(python: str, directory: Path, args: list[str]) -> dict:
+    """Train one run (unless it already finished) and return its result row."""
+    result_file = directory / "result.json"
+    if result_file.is_file():
+        return json.loads(result_file.read_text())
+    directory.mkdir(parents=True, exist_ok=True)
+    cmd = [python, "-m", "ggik.train", f"hydra.run.dir={directory}", *args]
+    env = dict(os.environ)
+    env.setdefault("MALLOC_MMAP_THRESHOLD_", "1073741824")
+    env.setdefault("MALLOC_TRIM_THRESHOLD_", "1073741824")
+    t0 = time.perf_counter()
+    with open(directory / "stdout.log", "w") as log:
+        proc = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, env=env, check=False)
+    wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        raise RuntimeError(f"{directory.name}: training failed (see {directory / 'stdout.log'})")
+    row = read_metrics(directory)
+    row.update(wall=wall, command=" ".join(cmd))
+    result_file.write_text(json.dumps(row, indent=1))
+    return row
+
+
+def read_metrics(directory: Path) -> dict:
+    """The last validation's metrics and the throughput from a run's ``summary.json``."""
+    summary = json.loads((directory / "summary.json").read_text())
+    metrics = summary["metrics"]
+    out = {name: float(metrics.get(key, float("nan"))) for name, key in METRICS.items()}
+    out["steps"] = int(summary["global_step"])
+    # training loop and its validations, without start-up and data-set generation
+    out["steps_per_s"] = out["steps"] / summary["fit_seconds"]
+    return out
+
+
+def summarize(rows: list[dict]) -> str:
+    groups: dict[tuple, list[dict]] = {}
+    for r in rows:
+        groups.setdefault((r["variant"], r["robot"]), []).append(r)
+    header = (
+        "| variant | robot | seeds | best32 mm (spread) | mean mm | post mm | rot deg "
+        "| steps | steps/s | wall s |"
+    )
+    lines = [header, "|---" * (header.count("|") - 1) + "|"]
+    for (variant, robot), rs in groups.items():
+
+        def mean(key, rs=rs):
+            return sum(r[key] for r in rs) / len(rs)
+
+        spread = max(r["best32"] for r in rs) - min(r["best32"] for r in rs)
+        lines.append(
+            f"| {variant} | {robot} | {','.join(str(r['seed']) for r in rs)} "
+            f"| {mean('best32'):.1f} ({spread:.1f}) | {mean('mean'):.0f} | {mean('post'):.1f} "
+            f"| {mean('rot'):.2f} | {rs[0]['steps']} | {mean('steps_per_s'):.2f} "
+            f"| {mean('wall'):.0f} |"
+        )
+    return "\n".join(lines)
+
+
+def write_results(out: Path, rows: list[dict]) -> str:
+    keys = ["variant", "robot", "seed", *METRICS, "steps", "steps_per_s", "wall", "command"]
+    with open(out / "results.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=keys, extrasaction="ignore")
+        writer.writeheader()
+        writer.writerows(rows)
+    table = summarize(rows)
+    (out / "results.md").write_text(table + "\n")
+    return table
+
+
+def collect(out: Path) -> list[dict]:
+    rows = []
+    for result in sorted(out.glob("*/result.json")):
+        row = json.loads(result.read_text())
+        rows.append(row)
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--variants", nargs="+", default=["default"])
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1])
+    parser.add_argument("--robots", nargs="+", default=["ur10"])
+    parser.add_argument("--steps", type=int, default=3000)
+    parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--out", type=Path, default=Path("runs/accuracy"))
+    parser.add_argument("--set", nargs="*", default=[], help="overrides added to every run")
+    parser.add_argument(
+        "--define", nargs="*", default=[], help="new variants: name=override,override,..."
+    )
+    parser.add_argument("--list", action="store_true")
+    parser.add_argument("--summarize", type=Path)
+    args = parser.parse_args()
+
+    for spec in args.define:
+        name, _, body = spec.partition("=")
+        VARIANTS[name] = [o for o in body.split(",") if o]
+    if args.list:
+        for name, ovr in VARIANTS.items():
+            print(f"{name:16s} {' '.join(ovr) or '(the default config)'}")
+        return
+    if args.summarize:
+        print(write_results(args.summarize, collect(args.summarize)))
+        return
+    unknown = [v for v in args.variants if v not in VARIANTS]
+    if unknown:
+        parser.error(f"unknown variants {unknown}; --list shows the named ones")
+
+    import torch
+
+    import ggik
+
+    out = args.out.resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    print(
+        f"device=cpu ({platform.processor() or platform.machine()}, {os.cpu_count()} cores) "
+        f"torch={torch.__version__} ggik={ggik.__version__} python={platform.python_version()} "
+        f"steps={args.steps} threads={args.threads} jobs={args.jobs} seeds={args.seeds}",
+        flush=True,
+    )
+    jobs = []
+    for variant in args.variants:
+        for robot in args.robots:
+            for seed in args.seeds:
+                ovr = overrides(VARIANTS[variant], robot, seed, args.steps, args.threads, args.set)
+                jobs.append((variant, robot, seed, run_dir(out, variant, robot, seed), ovr))
+
+    def work(job):
+        variant, robot, seed, directory, ovr = job
+        row = train_one(sys.executable, directory, ovr)
+        row.update(variant=variant, robot=robot, seed=seed)
+        (directory / "result.json").write_text(json.dumps(row, indent=1))
+        print(
+            f"  {directory.name}: best32 {row['best32']:.1f} mm, post {row['post']:.1f} mm, "
+            f"{row['wall']:.0f} s",
+            flush=True,
+        )
+        return row
+
+    with ThreadPoolExecutor(args.jobs) as pool:
+        list(pool.map(work, jobs))
+    print(write_results(out, collect(out)))
+
+
+if __name__ == "__main__":
+    main()
