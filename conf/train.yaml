@@ -25,6 +25,10 @@ init_from: null
 threads: auto
 # Also evaluate the best checkpoint on the fixed test set after training.
 test: false
+# A step whose loss or gradient is NaN/inf is skipped (no change to the weights or the optimizer
+# state) and counted in train/skipped_steps; after this many skipped steps in a row the run
+# stops with an error naming the newest intact checkpoint. null: skip, never stop.
+max_consecutive_bad_steps: 20
 
 # Sampled validation: pose errors of `num_samples` samples per goal of the fixed validation set.
 val:

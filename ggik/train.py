@@ -158,10 +158,46 @@ def _check_model_matches(ckpt: dict, model, path: str, what: str) -> None:
         )
 
 
-def _init_weights(module, path: str) -> None:
-    from .training.checkpoint import read_checkpoint
+def _read_setting(path: str, what: str) -> dict:
+    """read_checkpoint for the setting ``what``; a missing or damaged file is one error that
+    names the setting and the newest intact checkpoint beside it (to resume from instead)."""
+    from .training.checkpoint import CheckpointError, newest_intact_checkpoint, read_checkpoint
 
-    ckpt = read_checkpoint(path)
+    try:
+        return read_checkpoint(path)
+    except CheckpointError as err:
+        message = f"{what}: {err}"
+        folder = Path(path).parent
+        if folder.is_dir():
+            found = newest_intact_checkpoint(folder, exclude=[path])
+            if found is None:
+                message += f"; there is no intact checkpoint beside it in {folder}"
+            else:
+                other, step = found
+                message += (
+                    f"; the newest intact checkpoint beside it is {other} (step {step}): "
+                    f"use {what}={other}"
+                )
+        raise CheckpointError(message) from None
+
+
+def _plugins(cfg) -> list:
+    """``trainer.plugins`` plus ggik's atomic checkpoint writer, unless a CheckpointIO is
+    given there."""
+    from hydra.utils import instantiate
+    from lightning.pytorch.plugins.io import CheckpointIO
+
+    from .training.checkpoint_io import AtomicCheckpointIO
+
+    given = cfg.trainer.get("plugins")
+    plugins = list(instantiate(given)) if given else []
+    if not any(isinstance(p, CheckpointIO) for p in plugins):
+        plugins.append(AtomicCheckpointIO())
+    return plugins
+
+
+def _init_weights(module, path: str) -> None:
+    ckpt = _read_setting(path, "init_from")
     _check_model_matches(ckpt, module, path, "init_from")
     try:
         module.load_state_dict(ckpt["state_dict"])
@@ -237,6 +273,8 @@ def train(cfg, callbacks: list | None = None) -> dict:
         run directory.
     Raises:
         TrainError, RobotError, CheckpointError (all ValueError): bad input, one message each.
+        NonFiniteTrainingError: ``max_consecutive_bad_steps`` steps in a row were skipped for a
+            non-finite loss or gradient (the message names the newest intact checkpoint).
     """
     import lightning.pytorch as pl
     import torch
@@ -245,7 +283,7 @@ def train(cfg, callbacks: list | None = None) -> dict:
 
     from .data import GGIKDataModule
     from .training import GGIK
-    from .training.checkpoint import read_checkpoint
+    from .training.module import _check_limit, check_optim
 
     t0 = time.perf_counter()
     _tidy_output()
@@ -263,12 +301,18 @@ def train(cfg, callbacks: list | None = None) -> dict:
     except (ValueError, TypeError) as err:
         raise TrainError(f"data: {err}") from None
     try:
+        optim = check_optim(plain.get("optim"))
+        max_bad = _check_limit(plain.get("max_consecutive_bad_steps", 20))
+    except ValueError as err:
+        raise TrainError(str(err)) from None
+    try:
         module = GGIK(
             model=plain["model"],
-            optim=plain.get("optim"),
+            optim=optim,
             data=datamodule.info(),
             val=plain.get("val"),
             seed=int(cfg.seed),
+            max_consecutive_bad_steps=max_bad,
         )
     except (ValueError, KeyError) as err:
         if isinstance(err, TrainError):
@@ -278,7 +322,7 @@ def train(cfg, callbacks: list | None = None) -> dict:
     ckpt_path = cfg.get("ckpt_path")
     if ckpt_path:
         ckpt_path = str(Path(ckpt_path).expanduser().resolve())
-        _check_model_matches(read_checkpoint(ckpt_path), module, ckpt_path, "ckpt_path")
+        _check_model_matches(_read_setting(ckpt_path, "ckpt_path"), module, ckpt_path, "ckpt_path")
     if cfg.get("init_from"):
         if ckpt_path:
             raise TrainError("give either ckpt_path (resume) or init_from (fine-tune), not both")
@@ -286,7 +330,9 @@ def train(cfg, callbacks: list | None = None) -> dict:
 
     loggers = _make_loggers(cfg)
     all_callbacks = _make_callbacks(cfg, has_logger=bool(loggers)) + list(callbacks or [])
-    trainer = instantiate(cfg.trainer, callbacks=all_callbacks, logger=loggers or False)
+    trainer = instantiate(
+        cfg.trainer, callbacks=all_callbacks, logger=loggers or False, plugins=_plugins(cfg)
+    )
     t_fit = time.perf_counter()
     trainer.fit(module, datamodule=datamodule, ckpt_path=ckpt_path or None)
     fit_seconds = time.perf_counter() - t_fit
@@ -330,10 +376,9 @@ def _write_json(path: Path, data: dict) -> None:
     """Write ``data`` as JSON beside, then move it into place (never a half-written file)."""
     import json
 
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=1, default=str))
-    os.replace(tmp, path)
+    from ._io import atomic_write_text
+
+    atomic_write_text(path, json.dumps(data, indent=1, default=str))
 
 
 def format_summary(result: dict) -> str:
@@ -391,12 +436,16 @@ def main() -> None:
     def _run(cfg) -> float | None:
         from .robots import RobotError
         from .training.checkpoint import CheckpointError
+        from .training.module import NonFiniteTrainingError
 
         try:
             result = train(cfg)
         except (TrainError, RobotError, CheckpointError) as err:
             print(f"ggik.train: error: {err}", file=sys.stderr, flush=True)
             raise SystemExit(2) from None
+        except NonFiniteTrainingError as err:  # a fault of the run, not of its settings
+            print(f"ggik.train: error: {err}", file=sys.stderr, flush=True)
+            raise SystemExit(1) from None
         # the value a Hydra sweeper would minimise
         return result["metrics"].get("val/pos_err_mm")
 

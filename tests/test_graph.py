@@ -372,6 +372,70 @@ def test_recovery_under_noise_stays_near_goal(robots64):
     assert float(err.median()) < 5e-3  # of the order of the 1 mm noise, not of the arm
 
 
+def _degenerate_point_sets(robot, q):
+    """Point sets (B, N, 3) where recovery meets 0/0: every point at the origin; every point
+    at one spot (zero-length links); every frame collapsed onto the base frame's p0 and q0
+    (zero-length links along joint 1's axis); every point on F0's z axis."""
+    P = points(robot, q)
+    s = structure(robot)
+    collapsed = P.clone()
+    collapsed[:, 4:] = P[:, [0, 3]].repeat(1, (s.num_nodes - 4 + 1) // 2, 1)[:, : s.num_nodes - 4]
+    on_axis = P.clone()
+    on_axis[..., :2] = 0
+    return {
+        "origin": torch.zeros_like(P),
+        "one_spot": torch.full_like(P, 0.3),
+        "collapsed": collapsed,
+        "on_axis": on_axis,
+    }
+
+
+def _recovery_grad(robot, pos, T):
+    pos = pos.clone().requires_grad_(True)
+    q = joints_from_points(robot, pos, T, validate=False)
+    loss = 0.5 * (robot.fk(q)[..., :3, 3] - T[..., :3, 3]).square().sum()  # the pose term
+    loss.backward()
+    return q, pos.grad
+
+
+@pytest.mark.parametrize("dtype", [torch.float64, torch.float32])
+def test_recovery_gradients_are_finite_at_degenerate_points(tmp_path, dtype):
+    robots = [ggik.load_robot(name) for name in ROBOTS]
+    robots += [ggik.load_robot(path) for label, path, _, _ in chain_cases(tmp_path)
+               if label.startswith("collinear")]  # fmt: skip
+    for robot in robots:
+        robot = robot.to(dtype)
+        q = robot.sample(3, torch.Generator().manual_seed(0))
+        T = robot.fk(q)
+        for label, pos in _degenerate_point_sets(robot, q).items():
+            q_rec, grad = _recovery_grad(robot, pos, T)
+            assert bool(torch.isfinite(q_rec).all()), (robot.name, label)
+            assert bool(torch.isfinite(grad).all()), (robot.name, label)
+        # and the pose term of the CVAE, as training calls it, on decoded points at the origin
+        from ggik.models.cvae import pose_term
+
+        full, _ = problem_graphs(robot, q)
+        decoded = torch.zeros_like(full.pos, requires_grad=True)
+        pose_term(decoded, full, [robot]).backward()
+        assert bool(torch.isfinite(decoded.grad).all()), robot.name
+
+
+def test_atan2_of_the_recovery_keeps_values_and_has_a_zero_gradient_at_the_origin():
+    from ggik.graph.recover import _atan2
+
+    y = torch.tensor([0.0, 0.0, -0.0, -0.0, 1.0, 0.0, -2.0], requires_grad=True)
+    x = torch.tensor([0.0, -0.0, -0.0, 0.0, 2.0, -1.0, -3.0], requires_grad=True)
+    theta = _atan2(y, x)
+    assert_close(theta, torch.atan2(y, x), rtol=0, atol=0)  # signed zeros: 0, pi, -pi, -0
+    assert torch.equal(torch.signbit(theta), torch.signbit(torch.atan2(y, x)))
+    theta.sum().backward()
+    r2 = y.detach() ** 2 + x.detach() ** 2
+    expected_y = torch.where(r2 > 0, x.detach() / r2.clamp_min(1e-30), 0.0)
+    expected_x = torch.where(r2 > 0, -y.detach() / r2.clamp_min(1e-30), 0.0)
+    assert_close(y.grad, expected_y)
+    assert_close(x.grad, expected_x)
+
+
 # -- batches --------------------------------------------------------------------------------------
 
 

@@ -91,7 +91,7 @@ def joints_from_points(
             E = _combine([(v, ay) for v, _, ay in terms], zeros)
             dot = (D * x).sum(0) + (E * y).sum(0)
             cross = (D * y).sum(0) - (E * x).sum(0)
-            theta = torch.atan2(cross, dot)
+            theta = _atan2(cross, dot)
         thetas.append(theta)
         if i < n - 1:
             c, s = torch.cos(theta), torch.sin(theta)
@@ -103,6 +103,16 @@ def joints_from_points(
             )
     q = torch.stack(thetas, -1).reshape(lead + (n,))
     return _wrap(struct, q)
+
+
+def _atan2(y: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
+    """torch.atan2 (the same values, signed zeros included: atan2(+-0, -0) = +-pi) whose
+    gradient is 0 where y = x = 0 (a link whose points all lie on its axis, e.g. decoded onto
+    it), whatever torch version computes it: its formula x / (x² + y²) is 0/0 there."""
+    degenerate = (y == 0) & (x == 0)
+    y = torch.where(degenerate, y.detach(), y)
+    x = torch.where(degenerate, torch.copysign(torch.ones_like(x), x), x)
+    return torch.atan2(y, x)
 
 
 def _combine(terms, zeros):

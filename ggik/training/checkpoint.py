@@ -8,7 +8,13 @@ from pathlib import Path
 
 import torch
 
-__all__ = ["CheckpointError", "CHECKPOINT_FORMAT", "read_checkpoint", "compare_model_configs"]
+__all__ = [
+    "CheckpointError",
+    "CHECKPOINT_FORMAT",
+    "read_checkpoint",
+    "newest_intact_checkpoint",
+    "compare_model_configs",
+]
 
 # Stored as checkpoint["ggik"]["format"]; bump on incompatible changes of the module's layout.
 CHECKPOINT_FORMAT = 1
@@ -62,6 +68,37 @@ def read_checkpoint(path: str | Path, map_location="cpu") -> dict:
             f"this ggik reads format <= {CHECKPOINT_FORMAT}: upgrade ggik"
         )
     return ckpt
+
+
+def newest_intact_checkpoint(
+    folder: str | Path, exclude=(), pattern: str = "*.ckpt"
+) -> tuple[str, int | None] | None:
+    """(path, global step) of the newest (by modification time) checkpoint in ``folder`` that
+    :func:`read_checkpoint` accepts, skipping the paths in ``exclude``; None if there is none."""
+    skip = {Path(p).expanduser().resolve() for p in exclude}
+    files = [f for f in Path(folder).expanduser().glob(pattern) if f.is_file()]
+    files = [f for f in files if f.resolve() not in skip]
+    return first_intact(files)
+
+
+def first_intact(paths) -> tuple[str, int | None] | None:
+    """(path, global step) of the newest of ``paths`` (by modification time) that
+    :func:`read_checkpoint` accepts; None if none does."""
+
+    def mtime(path: Path) -> float:
+        try:
+            return path.stat().st_mtime
+        except OSError:  # removed meanwhile (e.g. a best checkpoint replaced by a better one)
+            return -1.0
+
+    for path in sorted((Path(p) for p in paths), key=mtime, reverse=True):
+        try:
+            ckpt = read_checkpoint(path)
+        except CheckpointError:
+            continue
+        step = ckpt.get("global_step")
+        return str(path), int(step) if isinstance(step, int) else None
+    return None
 
 
 #: CVAE options a fine-tuning run may change (the training objective, and pinning the

@@ -3,17 +3,29 @@
 from __future__ import annotations
 
 import inspect
+import logging
 import math
 from collections.abc import Mapping
+from pathlib import Path
 
 import lightning.pytorch as pl
 import torch
 
 from ..data.problems import make_generator
 from ..metrics import M_TO_MM, RAD_TO_DEG, is_success, pose_errors
-from .checkpoint import CHECKPOINT_FORMAT, CheckpointError, read_checkpoint
+from .checkpoint import CHECKPOINT_FORMAT, CheckpointError, first_intact, read_checkpoint
 
-__all__ = ["GGIK", "DEFAULT_OPTIM", "DEFAULT_VAL", "LOSS_KEYS"]
+__all__ = [
+    "GGIK",
+    "DEFAULT_OPTIM",
+    "DEFAULT_VAL",
+    "LOSS_KEYS",
+    "NonFiniteTrainingError",
+    "all_finite",
+    "check_optim",
+]
+
+log = logging.getLogger("ggik.train")
 
 LOSS_KEYS = ("loss", "recon", "kl", "elbo")  # and "pose" when model.pose_weight > 0
 
@@ -45,6 +57,89 @@ def _plain(value):
     if isinstance(value, list | tuple):
         return [_plain(v) for v in value]
     return value
+
+
+class NonFiniteTrainingError(RuntimeError):
+    """Training stopped: too many steps in a row had a non-finite loss or gradient (the
+    message names the newest intact checkpoint to resume from)."""
+
+
+def all_finite(tensors) -> torch.Tensor:
+    """0-dim bool tensor (no host sync): every element of every tensor is finite.
+
+    One fused pass per (device, dtype) group (the check ``torch.amp.GradScaler`` runs; it
+    multiplies by 1, which changes no value), falling back to per-tensor norms where that
+    kernel is missing."""
+    groups: dict = {}
+    for t in tensors:
+        if t.numel():
+            groups.setdefault((t.device, t.dtype), []).append(t)
+    flags = []
+    for (device, _), group in groups.items():
+        try:
+            found = torch.zeros(1, device=device, dtype=torch.float32)
+            one = torch.ones(1, device=device, dtype=torch.float32)
+            torch._amp_foreach_non_finite_check_and_unscale_(group, found, one)
+            flags.append(found[0] == 0)
+        except (AttributeError, RuntimeError, NotImplementedError):
+            norms = [torch.linalg.vector_norm(t.detach(), ord=math.inf) for t in group]
+            flags.append(torch.stack(norms).isfinite().all())
+    if not flags:
+        return torch.ones((), dtype=torch.bool)
+    ok = flags[0]
+    for flag in flags[1:]:
+        ok = ok & flag.to(ok.device)
+    return ok
+
+
+def _make_optim(params, optim: Mapping, run_length):
+    """(optimizer, scheduler or None, interval) from an ``optim`` config (see :class:`GGIK`);
+    ``run_length(interval)`` gives the run's length for a cosine schedule without T_max."""
+    opt_cfg = dict(optim.get("optimizer") or {"name": "adamw"})
+    name = opt_cfg.pop("name", "adamw")
+    if name not in _OPTIMIZERS:
+        raise ValueError(f"optim.optimizer.name={name!r}; known: {sorted(_OPTIMIZERS)}")
+    try:
+        optimizer = _OPTIMIZERS[name](params, **opt_cfg)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"optim.optimizer ({name}): {err}") from None
+    sched_cfg = dict(optim.get("scheduler") or {"name": "none"})
+    sched_name = sched_cfg.pop("name", "none")
+    interval = sched_cfg.pop("interval", "epoch")
+    if sched_name in (None, "none"):
+        return optimizer, None, interval
+    if sched_name not in _SCHEDULERS:
+        raise ValueError(
+            f"optim.scheduler.name={sched_name!r}; known: {sorted(_SCHEDULERS) + ['none']}"
+        )
+    if interval not in ("epoch", "step"):
+        raise ValueError(f"optim.scheduler.interval must be epoch or step, not {interval!r}")
+    if sched_name == "cosine" and sched_cfg.get("T_max") is None:
+        # anneal over the whole run: the trainer knows its length
+        sched_cfg["T_max"] = max(1, run_length(interval))
+    try:
+        scheduler = _SCHEDULERS[sched_name](optimizer, **sched_cfg)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"optim.scheduler ({sched_name}): {err}") from None
+    return optimizer, scheduler, interval
+
+
+def check_optim(optim: Mapping | None) -> dict:
+    """Validate an ``optim`` config by building it for a dummy parameter (no Trainer needed);
+    returns it with the defaults filled in. Raises ValueError naming the setting."""
+    optim = _merge("optim", DEFAULT_OPTIM, _plain(optim) or {})
+    _make_optim([torch.zeros(1, requires_grad=True)], optim, lambda interval: 1)
+    return optim
+
+
+def _check_limit(value) -> int | None:
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ValueError(
+            f"max_consecutive_bad_steps must be a positive integer or null, got {value!r}"
+        )
+    return int(value)
 
 
 def _build_cvae(model: dict):
@@ -82,6 +177,14 @@ class GGIK(pl.LightningModule):
       median position error;
     - ``val_robot/<robot>/pos_err_mm`` and ``.../random_pos_err_mm`` per robot.
 
+    **Bad steps.** A training step whose loss or gradient holds NaN or inf is skipped: its
+    gradients are dropped before gradient clipping and the optimizer step, so neither the
+    weights nor the optimizer state (moments, step counts) see it; the learning-rate schedule
+    and the data stream move on as for any step. ``train/skipped_steps`` logs the running count
+    (kept in checkpoints). After ``max_consecutive_bad_steps`` skipped steps in a row,
+    :class:`NonFiniteTrainingError` stops the run with a message naming the newest intact
+    checkpoint. Under DDP the ranks agree on every decision.
+
     Args:
         model: keyword arguments of ``CVAE`` (``arch``, ``hidden_channels``, ...).
         optim: ``{"optimizer": {"name": adamw|adam|sgd, **kwargs}, "scheduler": {"name":
@@ -91,6 +194,8 @@ class GGIK(pl.LightningModule):
         val: ``num_samples``, ``pos_tol_mm``, ``rot_tol_deg``, ``seed``.
         seed: seeds the Monte Carlo noise of the loss, per (rank, batch index), so a resumed
             run reproduces the uninterrupted one.
+        max_consecutive_bad_steps: stop after this many skipped steps in a row (a positive
+            integer; None: never stop, only skip).
     """
 
     def __init__(
@@ -100,21 +205,34 @@ class GGIK(pl.LightningModule):
         data: dict | None = None,
         val: dict | None = None,
         seed: int = 0,
+        max_consecutive_bad_steps: int | None = 20,
     ):
         super().__init__()
+        max_consecutive_bad_steps = _check_limit(max_consecutive_bad_steps)
         model = _plain(model)
         if not isinstance(model, dict):
             raise ValueError(f"model must be a dict of CVAE arguments, got {type(model).__name__}")
-        optim = _merge("optim", DEFAULT_OPTIM, _plain(optim) or {})
+        optim = check_optim(optim)
         val = _merge("val", DEFAULT_VAL, _plain(val) or {})
         self.cvae = _build_cvae(model)
         # the model's full config (defaults filled in) makes the checkpoint self-describing
         model = _plain(dict(getattr(self.cvae, "config", model)))
         self.save_hyperparameters(
-            {"model": model, "optim": optim, "data": _plain(data) or {}, "val": val, "seed": seed}
+            {
+                "model": model,
+                "optim": optim,
+                "data": _plain(data) or {},
+                "val": val,
+                "seed": seed,
+                "max_consecutive_bad_steps": max_consecutive_bad_steps,
+            }
         )
         self._val_records: list[dict] = []
         self._robots = None
+        # bad-step bookkeeping (see the class docstring)
+        self._loss_finite: torch.Tensor | None = None  # of the losses since the last step
+        self.skipped_steps = 0
+        self.bad_steps_in_a_row = 0
 
     # -- checkpoints ------------------------------------------------------------------------
 
@@ -131,14 +249,22 @@ class GGIK(pl.LightningModule):
     def on_save_checkpoint(self, checkpoint: dict) -> None:
         from .. import __version__
 
-        checkpoint["ggik"] = {"format": CHECKPOINT_FORMAT, "version": __version__}
+        checkpoint["ggik"] = {
+            "format": CHECKPOINT_FORMAT,
+            "version": __version__,
+            "skipped_steps": self.skipped_steps,
+            "bad_steps_in_a_row": self.bad_steps_in_a_row,
+        }
 
     def on_load_checkpoint(self, checkpoint: dict) -> None:
-        fmt = checkpoint.get("ggik", {}).get("format", CHECKPOINT_FORMAT)
+        meta = checkpoint.get("ggik", {})
+        fmt = meta.get("format", CHECKPOINT_FORMAT)
         if fmt > CHECKPOINT_FORMAT:
             raise CheckpointError(
                 f"checkpoint format {fmt} is newer than this ggik reads ({CHECKPOINT_FORMAT})"
             )
+        self.skipped_steps = int(meta.get("skipped_steps", 0))
+        self.bad_steps_in_a_row = int(meta.get("bad_steps_in_a_row", 0))
 
     # -- training ---------------------------------------------------------------------------
 
@@ -158,6 +284,65 @@ class GGIK(pl.LightningModule):
         for key in out:
             self.log(f"train/{key}", out[key], batch_size=full.num_graphs, prog_bar=key == "loss")
         return out["loss"]
+
+    # -- bad steps: Lightning calls these hooks around every optimizer step ------------------
+
+    def on_before_backward(self, loss: torch.Tensor) -> None:
+        finite = torch.isfinite(loss.detach()).all()
+        self._loss_finite = finite if self._loss_finite is None else self._loss_finite & finite
+
+    def on_before_optimizer_step(self, optimizer) -> None:
+        """Skip the step (drop every gradient) when a loss since the last step or a gradient
+        is not finite; stop after ``max_consecutive_bad_steps`` such steps in a row."""
+        grads = [p.grad for g in optimizer.param_groups for p in g["params"] if p.grad is not None]
+        ok = all_finite(grads)
+        if self._loss_finite is not None:
+            ok = ok & self._loss_finite.to(ok.device)
+        self._loss_finite = None
+        bad = not bool(ok)  # the one host sync of the check
+        trainer = self._trainer
+        if trainer is not None and trainer.world_size > 1:
+            bad = bool(trainer.strategy.reduce_boolean_decision(bad, all=False))
+        if not bad:
+            self.bad_steps_in_a_row = 0
+            return
+        for group in optimizer.param_groups:
+            for p in group["params"]:
+                p.grad = None  # optimizers leave parameters without a gradient untouched
+        self.skipped_steps += 1
+        self.bad_steps_in_a_row += 1
+        step = self.global_step + 1
+        log.warning(
+            "step %d: non-finite loss or gradient; step skipped (%d in a row, %d in all)",
+            step,
+            self.bad_steps_in_a_row,
+            self.skipped_steps,
+        )
+        limit = self.hparams.get("max_consecutive_bad_steps")
+        if limit is not None and self.bad_steps_in_a_row >= limit:
+            raise NonFiniteTrainingError(self._bad_steps_message(step, limit))
+
+    def _bad_steps_message(self, step: int, limit: int) -> str:
+        first = step - self.bad_steps_in_a_row + 1
+        found = _newest_intact_checkpoint(self._trainer)
+        if found is None:
+            where = "no checkpoint has been written yet (the first one comes after an epoch)"
+            resume = ""
+        else:
+            path, saved_step = found
+            where = f"last good checkpoint: {path} (step {saved_step})"
+            resume = f"ckpt_path={path} "
+        return (
+            f"training stopped: {self.bad_steps_in_a_row} steps in a row (steps {first}-{step}) "
+            f"had a non-finite loss or gradient and were skipped, so the weights are those "
+            f"after step {first - 1}; {where}. Resume with {resume}after removing the cause "
+            f"(e.g. a lower optim.optimizer.lr or trainer.gradient_clip_val, "
+            f"trainer.precision=32-true), or allow more with "
+            f"max_consecutive_bad_steps (now {limit})"
+        )
+
+    def on_train_batch_end(self, outputs, batch, batch_idx) -> None:
+        self.log("train/skipped_steps", float(self.skipped_steps), on_step=True, batch_size=1)
 
     def _pose_robots(self):
         """The training robots, for the CVAE's pose term (only loaded when it is on): the
@@ -181,32 +366,11 @@ class GGIK(pl.LightningModule):
         return list(robots)
 
     def configure_optimizers(self):
-        opt_cfg = dict(self.hparams.optim.get("optimizer") or {"name": "adamw"})
-        name = opt_cfg.pop("name", "adamw")
-        if name not in _OPTIMIZERS:
-            raise ValueError(f"optim.optimizer.name={name!r}; known: {sorted(_OPTIMIZERS)}")
-        try:
-            optimizer = _OPTIMIZERS[name](self.parameters(), **opt_cfg)
-        except TypeError as err:
-            raise ValueError(f"optim.optimizer ({name}): {err}") from None
-        sched_cfg = dict(self.hparams.optim.get("scheduler") or {"name": "none"})
-        sched_name = sched_cfg.pop("name", "none")
-        interval = sched_cfg.pop("interval", "epoch")
-        if sched_name in (None, "none"):
+        optimizer, scheduler, interval = _make_optim(
+            self.parameters(), self.hparams.optim, self._run_length
+        )
+        if scheduler is None:
             return optimizer
-        if sched_name not in _SCHEDULERS:
-            raise ValueError(
-                f"optim.scheduler.name={sched_name!r}; known: {sorted(_SCHEDULERS) + ['none']}"
-            )
-        if interval not in ("epoch", "step"):
-            raise ValueError(f"optim.scheduler.interval must be epoch or step, not {interval!r}")
-        if sched_name == "cosine" and sched_cfg.get("T_max") is None:
-            # anneal over the whole run: the trainer knows its length
-            sched_cfg["T_max"] = max(1, self._run_length(interval))
-        try:
-            scheduler = _SCHEDULERS[sched_name](optimizer, **sched_cfg)
-        except TypeError as err:
-            raise ValueError(f"optim.scheduler ({sched_name}): {err}") from None
         return {
             "optimizer": optimizer,
             "lr_scheduler": {"scheduler": scheduler, "interval": interval, "frequency": 1},
@@ -339,6 +503,18 @@ class GGIK(pl.LightningModule):
 
     def on_test_epoch_end(self) -> None:
         self._eval_epoch_end("test")
+
+
+def _newest_intact_checkpoint(trainer) -> tuple[str, int | None] | None:
+    """(path, global step) of the newest readable checkpoint this run knows of: what its
+    checkpoint callbacks wrote, or the checkpoint it resumed from."""
+    if trainer is None:
+        return None
+    paths = {getattr(trainer, "ckpt_path", None)}
+    for callback in getattr(trainer, "checkpoint_callbacks", []):
+        paths |= {getattr(callback, "last_model_path", None)}
+        paths |= {getattr(callback, "best_model_path", None)}
+    return first_intact(p for p in paths if p and Path(p).is_file())
 
 
 def summarize_errors(records: list[dict], val_cfg: Mapping) -> dict[str, float]:
