@@ -174,9 +174,9 @@ def _read_setting(path: str, what: str) -> dict:
                 message += f"; there is no intact checkpoint beside it in {folder}"
             else:
                 other, step = found
+                at = "" if step is None else f" (step {step})"
                 message += (
-                    f"; the newest intact checkpoint beside it is {other} (step {step}): "
-                    f"use {what}={other}"
+                    f"; the newest intact checkpoint beside it is {other}{at}: use {what}={other}"
                 )
         raise CheckpointError(message) from None
 

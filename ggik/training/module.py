@@ -330,7 +330,8 @@ class GGIK(pl.LightningModule):
             resume = ""
         else:
             path, saved_step = found
-            where = f"last good checkpoint: {path} (step {saved_step})"
+            at = "" if saved_step is None else f" (step {saved_step})"
+            where = f"last good checkpoint: {path}{at}"
             resume = f"ckpt_path={path} "
         return (
             f"training stopped: {self.bad_steps_in_a_row} steps in a row (steps {first}-{step}) "
