@@ -154,7 +154,52 @@ def test_refine_unreachable_goal_returns_best_effort(robots):
     assert bool(torch.isfinite(res.q).all())
     assert bool((res.position_error > 3.0).all())
     sol = random_restart_ik(robot, T, num_samples=4)
-    assert sol.q.shape == (1, 4, 7) and not bool(sol.success.any())
+    assert sol.q.shape == (4, 7) and not bool(sol.success.any())
+
+
+def test_refine_and_restarts_keep_the_shape_that_was_asked(robots):
+    robot = robots["panda"]
+    g = torch.Generator().manual_seed(3)
+    T = robot.fk(robot.sample(2, g))
+    q0 = robot.sample(10, g).reshape(2, 5, robot.dof)
+    batched = refine(robot, q0, T)
+    one = refine(robot, q0[0], T[0])  # (S, dof) with one (4, 4) goal
+    assert one.q.shape == (5, 7) and one.position_error.shape == one.converged.shape == (5,)
+    torch.testing.assert_close(one.q, batched.q[0], atol=1e-12, rtol=0)
+    single = refine(robot, q0[0, 0], T[0].numpy())  # (dof,) and a numpy goal
+    assert single.q.shape == (7,) and single.position_error.shape == ()
+    # one (4, 4) goal for a whole (B, S, dof) batch, nested lists
+    assert refine(robot, q0, T[0].tolist()).q.shape == (2, 5, 7)
+    for shape in ((0, 7), (0, 5, 7), (2, 0, 7)):
+        empty = refine(robot, torch.zeros(shape, dtype=torch.float64), T[0])
+        assert empty.q.shape == shape and empty.iterations.shape == shape[:-1]
+    assert refine(robot, torch.zeros(0, 5, 7), T[:0]).q.shape == (0, 5, 7)
+
+    sol = random_restart_ik(robot, T[0], num_samples=6, k=4, generator=g)
+    assert sol.q.shape == (4, 7) and sol.success.shape == sol.position_error.shape == (4,)
+    assert sol.T_ee.shape == (4, 4, 4) and not sol.batched
+    empty = random_restart_ik(robot, T[:0], num_samples=6)
+    assert empty.q.shape == (0, 6, 7) and empty.success.shape == (0, 6)
+
+
+def test_bad_goals_for_refine_raise_goal_errors(robots):
+    robot = robots["panda"]
+    q = robot.sample(3)
+    T = robot.fk(q)
+    bad = T.clone()
+    bad[1, 0, 3] = float("nan")
+    with pytest.raises(GoalError, match="NaN or inf"):
+        refine(robot, q, bad)
+    with pytest.raises(GoalError, match="rigid"):
+        refine(robot, q, 2 * T)
+    with pytest.raises(GoalError, match="shape"):
+        refine(robot, q, torch.eye(3))
+    with pytest.raises(GoalError, match="numbers"):
+        refine(robot, q, [["a"] * 4] * 4)
+    with pytest.raises(ValueError, match="num_samples"):
+        random_restart_ik(robot, T, num_samples=0)
+    with pytest.raises(ValueError, match="k must be"):
+        random_restart_ik(robot, T, num_samples=4, k=5)
 
 
 def test_bad_input_raises_clear_errors(robots):

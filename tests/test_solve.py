@@ -44,10 +44,10 @@ class OracleCVAE(nn.Module):
             robot = self.robots[name]
             T = partial.T_goal[b].to(torch.float64)
             g = torch.Generator().manual_seed(b)
-            sol = random_restart_ik(robot.double(), T, 2 * num_samples, generator=g)
+            sol = random_restart_ik(robot.double(), T, 2 * num_samples, generator=g)  # one goal
             # the converged restarts (sorted first), cycled; unreachable goals keep the best
-            num_ok = max(1, int(sol.success[0].sum()))
-            q = sol.q[0, torch.arange(num_samples) % num_ok]
+            num_ok = max(1, int(sol.success.sum()))
+            q = sol.q[torch.arange(num_samples) % num_ok]
             out.append(points(robot.double(), q))  # (L, N, 3)
         pos = torch.stack(out, 1)  # (L, B, N, 3)
         pos = pos + self.noise * torch.randn(pos.shape, generator=generator, dtype=pos.dtype)
@@ -169,10 +169,41 @@ def test_solve_refined_meets_tight_tolerance_within_limits(panda, goals):
     assert bool((sol.position_error[sol.success] <= 1e-3).all())
 
 
-def test_single_goal_gives_batch_of_one(panda, goals):
-    solver = IKSolver(OracleCVAE([panda]))
-    sol = solver.solve("panda", goals[0], num_samples=4)
-    assert sol.q.shape == (1, 4, 7)
+@pytest.mark.parametrize("refine", [False, True])
+def test_results_keep_the_shape_that_was_asked(panda, goals, refine):
+    solver = IKSolver(OracleCVAE([panda], noise=0.0))  # goal 0 gets the same samples alone
+    gen = lambda: torch.Generator().manual_seed(2)  # noqa: E731
+    batched = solver.solve(panda, goals, num_samples=4, k=3, refine=refine, generator=gen())
+    one = solver.solve("panda", goals[0], num_samples=4, k=3, refine=refine, generator=gen())
+    assert one.q.shape == (3, 7) and one.T_ee.shape == (3, 4, 4)
+    for name in ("position_error", "rotation_error", "success", "within_limits"):
+        assert getattr(one, name).shape == (3,), name
+        torch.testing.assert_close(getattr(one, name), getattr(batched, name)[0])
+    torch.testing.assert_close(one.q, batched.q[0])
+    assert not one.batched and one.num_goals == 1 and one.num_solutions == 3
+    assert one.any_success.shape == () and one.as_batched().q.shape == (1, 3, 7)
+    with pytest.raises(TypeError, match="unbatched"):
+        one[0]
+    # a batch of one stays a batch; an empty batch gives empty results
+    assert solver.solve(panda, goals[:1], num_samples=4, refine=refine).q.shape == (1, 4, 7)
+    empty = solver.solve(panda, goals[:0], num_samples=4, k=2, refine=refine, distinct=0.1)
+    assert empty.q.shape == (0, 2, 7) and empty.success.shape == (0, 2)
+    assert empty.T_ee.shape == (0, 2, 4, 4) and empty.q.dtype == torch.float64
+    assert empty.any_success.shape == (0,) and empty.num_goals == 0
+    # numpy and nested lists: the same shapes
+    assert solver.solve(panda, goals[0].numpy(), num_samples=4).q.shape == (4, 7)
+    assert solver.solve(panda, goals[:2].tolist(), num_samples=4).q.shape == (2, 4, 7)
+    assert solver.solve(panda, np.zeros((0, 4, 4)), num_samples=4).q.shape == (0, 4, 7)
+
+
+def test_cli_output_of_an_unbatched_solution(panda, goals, tmp_path):
+    from ggik.solve.cli import format_solutions, write_solutions
+
+    sol = IKSolver(OracleCVAE([panda])).solve(panda, goals[0], num_samples=3)
+    text = format_solutions(sol, goals[0])
+    assert "goal 0:" in text and "goal 1:" not in text
+    write_solutions(tmp_path / "one.npz", sol, goals[0], panda.joint_names)
+    assert np.load(tmp_path / "one.npz")["q"].shape == (1, 3, 7)
 
 
 def _far_goals(robot):
@@ -293,8 +324,8 @@ def test_real_model_batch_equals_single(tiny_ckpt, panda, goals):
         single = solver.solve(
             panda, goals[b], num_samples=6, generator=torch.Generator().manual_seed(3)
         )
-        torch.testing.assert_close(single.q[0], batched.q[b])
-        torch.testing.assert_close(single.position_error[0], batched.position_error[b])
+        torch.testing.assert_close(single.q, batched.q[b])
+        torch.testing.assert_close(single.position_error, batched.position_error[b])
     # chunking the goals into several model passes changes nothing either
     chunked = solver.solve(
         panda,

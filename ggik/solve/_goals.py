@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-__all__ = ["GoalError", "check_goals", "pose_from_xyz_quat"]
+__all__ = ["GoalError", "check_goals", "check_rigid", "as_goal_tensor", "pose_from_xyz_quat"]
 
 
 class GoalError(ValueError):
@@ -21,7 +21,8 @@ def check_goals(T_goal, dtype: torch.dtype | None = None) -> tuple[torch.Tensor,
     """Validate goal poses and bring them to shape (B, 4, 4).
 
     Args:
-        T_goal: (4, 4) or (B, 4, 4) homogeneous transforms (tensor, array or nested lists).
+        T_goal: (4, 4) or (B, 4, 4) homogeneous transforms (tensor, array or nested lists);
+            B may be 0.
         dtype: floating dtype to convert to; by default the input's (float32 for non-floats).
     Returns:
         (T_goal (B, 4, 4), single) where ``single`` says the input was one (4, 4) pose.
@@ -29,6 +30,19 @@ def check_goals(T_goal, dtype: torch.dtype | None = None) -> tuple[torch.Tensor,
         GoalError: wrong shape, NaN/inf entries, a rotation block that is not a rotation, or a
             bottom row other than [0, 0, 0, 1].
     """
+    T_goal = as_goal_tensor(T_goal, dtype)
+    single = T_goal.ndim == 2
+    if T_goal.ndim not in (2, 3) or T_goal.shape[-2:] != (4, 4):
+        raise GoalError(f"T_goal must have shape (4, 4) or (B, 4, 4), got {tuple(T_goal.shape)}")
+    if single:
+        T_goal = T_goal.unsqueeze(0)
+    check_rigid(T_goal)
+    return T_goal, single
+
+
+def as_goal_tensor(T_goal, dtype: torch.dtype | None = None) -> torch.Tensor:
+    """A floating tensor of any shape from a tensor, array or nested lists (GoalError if the
+    input holds something that is not a number)."""
     if not isinstance(T_goal, torch.Tensor):
         try:
             T_goal = torch.as_tensor(np.asarray(T_goal, dtype=np.float64))
@@ -40,14 +54,17 @@ def check_goals(T_goal, dtype: torch.dtype | None = None) -> tuple[torch.Tensor,
         T_goal = T_goal.to(torch.float32)
     if dtype is not None:
         T_goal = T_goal.to(dtype)
-    single = T_goal.ndim == 2
-    if T_goal.ndim not in (2, 3) or T_goal.shape[-2:] != (4, 4):
-        raise GoalError(f"T_goal must have shape (4, 4) or (B, 4, 4), got {tuple(T_goal.shape)}")
-    if single:
-        T_goal = T_goal.unsqueeze(0)
-    if T_goal.shape[0] == 0:
-        raise GoalError("T_goal holds no poses (B = 0)")
-    T64 = T_goal.detach().to(torch.float64)
+    return T_goal
+
+
+def check_rigid(T_goal: torch.Tensor) -> None:
+    """Raise :class:`GoalError` unless every (4, 4) pose of ``T_goal`` (..., 4, 4) is a finite
+    rigid transform (a rotation block and a bottom row [0, 0, 0, 1]). A host sync."""
+    if T_goal.ndim < 2 or T_goal.shape[-2:] != (4, 4):
+        raise GoalError(f"T_goal must have shape (..., 4, 4), got {tuple(T_goal.shape)}")
+    T64 = T_goal.detach().to(torch.float64).reshape(-1, 4, 4)
+    if T64.shape[0] == 0:
+        return
     finite = torch.isfinite(T64).flatten(1).all(1)
     if not bool(finite.all()):
         bad = torch.nonzero(~finite).flatten()[:5].tolist()
@@ -66,7 +83,6 @@ def check_goals(T_goal, dtype: torch.dtype | None = None) -> tuple[torch.Tensor,
             f"det R = {float(det[i]):.4f}, bottom row {T64[i, 3].tolist()} "
             "(expected a rotation block and a bottom row [0, 0, 0, 1])"
         )
-    return T_goal, single
 
 
 def pose_from_xyz_quat(pose) -> torch.Tensor:

@@ -95,6 +95,7 @@ def _fmt_q(q: np.ndarray) -> str:
 
 def format_solutions(sol: IKSolution, T_goal: torch.Tensor, show: int = 5, goals: int = 10) -> str:
     """A readable table: per goal the ``show`` best solutions with their errors."""
+    sol, T_goal = sol.as_batched(), T_goal.reshape(-1, 4, 4)
     tol_mm, tol_deg = sol.tolerance
     lines = []
     q = sol.q.detach().cpu().double().numpy()
@@ -121,8 +122,9 @@ def format_solutions(sol: IKSolution, T_goal: torch.Tensor, show: int = 5, goals
 
 
 def write_solutions(path: Path, sol: IKSolution, T_goal: torch.Tensor, joint_names) -> None:
-    """Write every solution to ``.csv`` (one row per solution) or ``.npz`` (arrays)."""
-    sol = sol.cpu()
+    """Write every solution to ``.csv`` (one row per solution) or ``.npz`` (arrays, with the
+    leading goal dimension also for one goal)."""
+    sol, T_goal = sol.as_batched().cpu(), T_goal.reshape(-1, 4, 4)
     path.parent.mkdir(parents=True, exist_ok=True)
     suffix = path.suffix.lower()
     if suffix == ".npz":

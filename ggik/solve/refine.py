@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import torch
 
 from ..metrics import pose_errors
-from ._goals import check_goals
+from ._goals import GoalError, as_goal_tensor, check_goals, check_rigid
 from .solution import REFINED_TOL, IKSolution, sort_solutions
 
 __all__ = [
@@ -194,18 +194,21 @@ def _project(q, lower, upper, period_ok):
 
 
 def _broadcast_goals(q: torch.Tensor, T_goal: torch.Tensor) -> torch.Tensor:
-    # (..., 4, 4) per configuration, or one goal per row of samples: q (B, S, n), T (B, 4, 4).
-    if T_goal.ndim == q.ndim:
+    # (..., 4, 4) per configuration, one goal per row of samples (q (B, S, n), T (B, 4, 4)),
+    # or one (4, 4) goal for all.
+    if T_goal.ndim == 2:
+        T_goal = T_goal.reshape((1,) * (q.ndim - 1) + (4, 4))
+    elif T_goal.ndim == q.ndim:
         T_goal = T_goal.unsqueeze(-3)
     elif T_goal.ndim != q.ndim + 1:
-        raise ValueError(
+        raise GoalError(
             f"T_goal of shape {tuple(T_goal.shape)} does not match q of shape {tuple(q.shape)}: "
             "use (..., 4, 4) per configuration or (B, 4, 4) for q (B, S, dof)"
         )
     try:
         return T_goal.expand(q.shape[:-1] + (4, 4))
     except RuntimeError:
-        raise ValueError(
+        raise GoalError(
             f"T_goal of shape {tuple(T_goal.shape)} does not broadcast with q {tuple(q.shape)}"
         ) from None
 
@@ -226,23 +229,33 @@ def refine(
 
     Args:
         robot: a :class:`ggik.Robot`.
-        q: (..., dof) starting configurations (clamped into the limits first), radians.
-        T_goal: goals in the robot's base frame, either (..., 4, 4) matching ``q``'s leading
-            dimensions or, for ``q`` (B, S, dof), (B, 4, 4): one goal per row of samples.
+        q: (..., dof) starting configurations (clamped into the limits first), radians; e.g.
+            (dof,) for one, (S, dof) for several, (B, S, dof), or with a 0 in the leading
+            dimensions for none.
+        T_goal: goals in the robot's base frame (tensor, array or nested lists): one (4, 4)
+            goal for all of ``q``, (..., 4, 4) matching ``q``'s leading dimensions, or, for
+            ``q`` (B, S, dof), (B, 4, 4): one goal per row of samples.
         max_iters: most steps per sample.
         pos_tol, rot_tol: a sample stops once within both (metres, radians).
         damping: initial λ (units of JᵀJ, m²); max_damping: a sample whose λ grows past this
             has no descent step left and stops.
         rot_weight: metres per radian in the residual (1: one radian counts like one metre).
     Returns:
-        :class:`RefineResult` with shapes (..., dof) and (...), on ``q``'s device and dtype.
+        :class:`RefineResult` with shapes (..., dof) and (...) of ``q``'s leading dimensions,
+        on ``q``'s device and dtype.
+    Raises:
+        ValueError: a ``q`` of the wrong shape or with NaN/inf, or bad options.
+        GoalError: goals of the wrong shape, with NaN/inf, or not rigid transforms.
     """
     q = robot.check_q(q)
     if max_iters < 0 or pos_tol <= 0 or rot_tol <= 0 or damping <= 0 or rot_weight <= 0:
         raise ValueError(
             "refine needs max_iters >= 0 and positive pos_tol, rot_tol, damping, rot_weight"
         )
-    T_goal = torch.as_tensor(T_goal).to(device=q.device)
+    T_goal = as_goal_tensor(T_goal).to(device=q.device)
+    if T_goal.ndim < 2 or T_goal.shape[-2:] != (4, 4):
+        raise GoalError(f"T_goal must have shape (4, 4) or (..., 4, 4), got {tuple(T_goal.shape)}")
+    check_rigid(T_goal)
     T_goal = _broadcast_goals(q, T_goal)
     shape = q.shape[:-1]
     q64 = q.detach().reshape(-1, robot.dof).to(torch.float64)
@@ -292,16 +305,19 @@ def random_restart_ik(
 
     Args:
         robot: a :class:`ggik.Robot`.
-        T_goal: (4, 4) or (B, 4, 4) goals in the base frame.
+        T_goal: (4, 4) or (B, 4, 4) goals in the base frame (B may be 0).
         num_samples: random starts per goal (drawn on the CPU from ``generator``).
         k: keep the best ``k`` per goal (all when None).
     Returns:
         :class:`IKSolution` (B, S) sorted best first, success at 1 mm / 0.1°, float64 tensors
-        on the robot's device.
+        on the robot's device; for one (4, 4) goal without the leading B (``q`` (S, dof),
+        errors (S,)), for B = 0 empty.
     """
-    if num_samples < 1 or (k is not None and not 1 <= k <= num_samples):
-        raise ValueError(f"need num_samples >= 1 and 1 <= k <= num_samples, got {num_samples}, {k}")
-    T_goal, _ = check_goals(T_goal, dtype=torch.float64)
+    if not isinstance(num_samples, int) or num_samples < 1:
+        raise ValueError(f"num_samples must be a positive integer, got {num_samples!r}")
+    if k is not None and not (isinstance(k, int) and 1 <= k <= num_samples):
+        raise ValueError(f"k must be None or an integer in 1..{num_samples}, got {k!r}")
+    T_goal, single = check_goals(T_goal, dtype=torch.float64)
     device = robot.lower.device
     T_goal = T_goal.to(device)
     B = T_goal.shape[0]
@@ -310,7 +326,7 @@ def random_restart_ik(
     q0 = (lower + u * (upper - lower)).to(device)
     res = refine(robot, q0, T_goal, max_iters=max_iters, pos_tol=pos_tol, rot_tol=rot_tol)
     T_ee = robot.fk(res.q)
-    return sort_solutions(
+    sol = sort_solutions(
         res.q,
         T_ee,
         res.position_error,
@@ -320,3 +336,4 @@ def random_restart_ik(
         refined=True,
         k=k,
     )
+    return sol._map(lambda x: x[0]) if single else sol

@@ -19,6 +19,10 @@ REFINED_TOL = (1.0, 0.1)
 class IKSolution:
     """Solutions for B goals, S per goal, sorted best first.
 
+    The shapes follow the goals that were asked: for a batch of B goals (B may be 0) as below,
+    for one unbatched (4, 4) goal without the leading B (``q`` (S, dof), errors and flags
+    (S,), ``T_ee`` (S, 4, 4); ``batched`` is False).
+
     Attributes:
         q: (B, S, dof) joint angles, radians.
         position_error: (B, S) ‖t_ee − t_goal‖, metres.
@@ -44,17 +48,41 @@ class IKSolution:
     refined: bool
 
     @property
+    def batched(self) -> bool:
+        """Whether the solutions have the leading goal dimension B."""
+        return self.q.ndim == 3
+
+    @property
     def num_goals(self) -> int:
-        return self.q.shape[0]
+        """B (1 for an unbatched solution)."""
+        return self.q.shape[0] if self.batched else 1
 
     @property
     def num_solutions(self) -> int:
-        return self.q.shape[1]
+        return self.q.shape[-2]
 
     @property
     def any_success(self) -> torch.Tensor:
-        """(B,) bool: at least one solution of the goal meets the tolerance."""
+        """(B,) bool (a 0-dim bool unbatched): some solution of the goal meets the tolerance."""
         return self.success.any(-1)
+
+    def as_batched(self) -> IKSolution:
+        """The same solutions with the leading goal dimension (a batch of one if unbatched)."""
+        if self.batched:
+            return self
+        return self._map(lambda x: x.unsqueeze(0))
+
+    def _map(self, fn) -> IKSolution:
+        return IKSolution(
+            q=fn(self.q),
+            position_error=fn(self.position_error),
+            rotation_error=fn(self.rotation_error),
+            success=fn(self.success),
+            within_limits=fn(self.within_limits),
+            T_ee=fn(self.T_ee),
+            tolerance=self.tolerance,
+            refined=self.refined,
+        )
 
     @property
     def position_error_mm(self) -> torch.Tensor:
@@ -65,31 +93,15 @@ class IKSolution:
         return self.rotation_error * RAD_TO_DEG
 
     def __getitem__(self, goal) -> IKSolution:
-        """Select goals (an int keeps a leading dimension of 1)."""
+        """Select goals of a batched solution (an int keeps a leading dimension of 1)."""
+        if not self.batched:
+            raise TypeError("an unbatched IKSolution (of one (4, 4) goal) has no goals to select")
         if isinstance(goal, int):
             goal = slice(goal, goal + 1 if goal != -1 else None)
-        return IKSolution(
-            q=self.q[goal],
-            position_error=self.position_error[goal],
-            rotation_error=self.rotation_error[goal],
-            success=self.success[goal],
-            within_limits=self.within_limits[goal],
-            T_ee=self.T_ee[goal],
-            tolerance=self.tolerance,
-            refined=self.refined,
-        )
+        return self._map(lambda x: x[goal])
 
     def cpu(self) -> IKSolution:
-        return IKSolution(
-            q=self.q.cpu(),
-            position_error=self.position_error.cpu(),
-            rotation_error=self.rotation_error.cpu(),
-            success=self.success.cpu(),
-            within_limits=self.within_limits.cpu(),
-            T_ee=self.T_ee.cpu(),
-            tolerance=self.tolerance,
-            refined=self.refined,
-        )
+        return self._map(lambda x: x.cpu())
 
 
 def sort_solutions(
@@ -107,7 +119,8 @@ def sort_solutions(
     """Sort each goal's samples best first, keep the best ``k`` and build an :class:`IKSolution`.
 
     Args:
-        q: (B, L, dof); T_ee: (B, L, 4, 4); position_error, rotation_error, within_limits: (B, L).
+        q: (B, L, dof); T_ee: (B, L, 4, 4); position_error, rotation_error, within_limits: (B, L);
+            B may be 0.
         k: number to keep (all when None).
         out_dtype: floating dtype of the returned tensors (default: that of ``q``).
         distinct: a joint-space distance (rad, :func:`ggik.metrics.wrapped_distances`): the

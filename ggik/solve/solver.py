@@ -55,7 +55,7 @@ class IKSolver:
 
         solver = ggik.IKSolver.from_checkpoint("last.ckpt")
         sol = solver.solve(ggik.load_robot("panda"), T_goal, num_samples=32, refine=True)
-        best_q = sol.q[:, 0]
+        best_q = sol.q[:, 0]  # T_goal (B, 4, 4); for one (4, 4) goal: sol.q[0]
     """
 
     def __init__(self, model: torch.nn.Module):
@@ -160,6 +160,8 @@ class IKSolver:
 
         B = T_goal.shape[0]
         L = num_samples
+        if B == 0:
+            return torch.empty(0, L, robot.dof, dtype=self.dtype, device=self.device)
         N = structure(robot).num_nodes
         goals_per_pass = max(1, max_graphs_per_pass // L)
         state = generator.get_state() if generator is not None else None
@@ -198,7 +200,7 @@ class IKSolver:
             robot: a :class:`ggik.Robot`, a built-in name or a URDF path (any serial revolute
                 arm, also one the model was not trained on).
             T_goal: (4, 4) or (B, 4, 4) goal poses of the end effector in the robot's base
-                frame (tensor or array).
+                frame (tensor, array or nested lists; B may be 0).
             num_samples: samples L drawn per goal in one batched model pass.
             k: solutions kept per goal, the best first (all L when None).
             refine: polish every sample with :func:`ggik.solve.refine` (Levenberg–Marquardt
@@ -214,7 +216,8 @@ class IKSolver:
                 have (refined samples often converge onto the same few).
         Returns:
             :class:`IKSolution` with ``q`` (B, S, dof), errors and ``success`` (B, S), sorted
-            best first, S = k or L, on the model's device. Success means within 1 cm and 1°
+            best first, S = k or L, on the model's device; for one (4, 4) goal without the
+            leading B (``q`` (S, dof), errors (S,)), for B = 0 empty. Success means within 1 cm and 1°
             for raw samples and within 1 mm and 0.1° with ``refine=True``. Tensors are float64
             when ``T_goal`` is float64, float32 otherwise. Unreachable goals give best-effort
             solutions with ``success=False``.
@@ -237,7 +240,7 @@ class IKSolver:
                 f"generator is on {generator.device}, but the model runs on {self.device}: "
                 f"use torch.Generator(device={str(self.device)!r})"
             )
-        T_goal, _ = check_goals(T_goal)
+        T_goal, single = check_goals(T_goal)
         out_dtype = torch.float64 if T_goal.dtype == torch.float64 else torch.float32
         robot = self._robot_on_device(robot)
         T_model = T_goal.to(device=self.device, dtype=self.dtype)
@@ -254,7 +257,7 @@ class IKSolver:
             q64 = _refine(robot, q64, T64, max_iters=max_refine_iters).q
         T_ee = robot.fk(q64)
         position_error, rotation_error = pose_errors(T_ee, T64.unsqueeze(1))
-        return sort_solutions(
+        sol = sort_solutions(
             q64,
             T_ee,
             position_error,
@@ -266,3 +269,4 @@ class IKSolver:
             out_dtype=out_dtype,
             distinct=None if distinct is None else float(distinct),
         )
+        return sol._map(lambda x: x[0]) if single else sol
