@@ -217,10 +217,10 @@ class IKSolver:
         Returns:
             :class:`IKSolution` with ``q`` (B, S, dof), errors and ``success`` (B, S), sorted
             best first, S = k or L, on the model's device; for one (4, 4) goal without the
-            leading B (``q`` (S, dof), errors (S,)), for B = 0 empty. Success means within 1 cm and 1°
-            for raw samples and within 1 mm and 0.1° with ``refine=True``. Tensors are float64
-            when ``T_goal`` is float64, float32 otherwise. Unreachable goals give best-effort
-            solutions with ``success=False``.
+            leading B (``q`` (S, dof), errors (S,)), for B = 0 empty. Success means within
+            1 cm and 1° for raw samples and within 1 mm and 0.1° with ``refine=True``.
+            Tensors are float64 when ``T_goal`` is float64, float32 otherwise. Unreachable
+            goals give best-effort solutions with ``success=False``.
         Raises:
             GoalError: a goal of the wrong shape, with NaN/inf, or not a rigid transform.
             ValueError: num_samples < 1, k outside 1..num_samples, or distinct <= 0.
