@@ -492,3 +492,20 @@ def test_cli_distinct_with_the_shipped_model(tmp_path, capsys):
     near = wrapped_distances(plain.q.double())[0] + 1e3 * torch.eye(5, dtype=torch.float64)
     assert bool((near < 0.1).any())  # the plain best five hold near-duplicates of this goal
     assert "5/5 within 1 mm" in capsys.readouterr().out
+
+
+@pytest.mark.slow
+def test_a_long_solve_stays_flat():
+    """benchmarks/solve_soak.py: 10,000 goals of every kind, GoalError only for invalid ones,
+    peak RSS at the end within 10 % of the peak after 1,000 goals (about 1-2 minutes)."""
+    from pathlib import Path
+
+    if not pretrained_path().is_file():
+        pytest.skip("no shipped checkpoint in this checkout")
+    script = Path(__file__).resolve().parents[1] / "benchmarks" / "solve_soak.py"
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    out = subprocess.run(
+        [sys.executable, str(script), "--goals", "10000"], capture_output=True, text=True, env=env
+    )
+    assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
+    assert out.stdout.strip().endswith("ok") and "10000 goals" in out.stdout
