@@ -299,7 +299,16 @@ def train(cfg, callbacks: list | None = None) -> dict:
     except RobotError:
         raise
     except (ValueError, TypeError) as err:
-        raise TrainError(f"data: {err}") from None
+        message = str(err)
+        raise TrainError(message if message.startswith("data.") else f"data: {message}") from None
+    from .nn import LAYERS
+
+    arch = (plain.get("model") or {}).get("arch", "egnn")
+    if arch not in LAYERS:
+        raise TrainError(
+            f"model.arch={arch!r} is not a registered layer; known: {sorted(LAYERS)} "
+            "(choose one with arch=NAME)"
+        )
     try:
         optim = check_optim(plain.get("optim"))
         max_bad = _check_limit(plain.get("max_consecutive_bad_steps", 20))
@@ -320,12 +329,12 @@ def train(cfg, callbacks: list | None = None) -> dict:
         raise TrainError(f"model: {err}") from None
 
     ckpt_path = cfg.get("ckpt_path")
+    if ckpt_path and cfg.get("init_from"):
+        raise TrainError("give either ckpt_path (resume) or init_from (fine-tune), not both")
     if ckpt_path:
         ckpt_path = str(Path(ckpt_path).expanduser().resolve())
         _check_model_matches(_read_setting(ckpt_path, "ckpt_path"), module, ckpt_path, "ckpt_path")
     if cfg.get("init_from"):
-        if ckpt_path:
-            raise TrainError("give either ckpt_path (resume) or init_from (fine-tune), not both")
         _init_weights(module, str(Path(cfg.init_from).expanduser().resolve()))
 
     loggers = _make_loggers(cfg)

@@ -159,12 +159,3 @@ def test_several_checkpoints_give_table_ii_and_summary_gathers_runs(tmp_path, ca
     assert summary_main([str(tmp_path / "multi")]) == 0
     table = (tmp_path / "multi" / "table_ii.md").read_text()
     assert sum(line.startswith("| egnn") for line in table.splitlines()) == 3
-
-
-def test_evaluate_bad_options(tmp_path):
-    from ggik.evaluate.cli import run_evaluate
-
-    with pytest.raises(ValueError, match="fewer than"):
-        run_evaluate(_compose("num_problems=2", "cache_dir=false"), tmp_path)
-    with pytest.raises(ggik.RobotError, match="unknown robot"):
-        run_evaluate(_compose("robots=[nosuch]", "cache_dir=false"), tmp_path)

@@ -417,38 +417,6 @@ def test_pose_file_csv_formats(tmp_path):
         load_poses(tmp_path / "bad.csv")
 
 
-@pytest.mark.parametrize(
-    "args, error, message",
-    [
-        (["robot=panda", "pose=[0.4,0,0.5,0,0,0,0]"], GoalError, "zero length"),
-        (["robot=panda", "pose=[0.4,0,0.5]"], GoalError, "7 numbers"),
-        (["robot=panda"], GoalError, "exactly one of pose"),
-        (
-            ["robot=panda", "pose=[0.4,0,0.5,1,0,0,0]", "ckpt=/no/such.ckpt"],
-            CheckpointError,
-            "not found",
-        ),
-        (["robot=panda", "pose=[0.4,0,0.5,1,0,0,0]", "device=tpu"], ValueError, "device"),
-        (["robot=panda", "pose=[0.4,0,0.5,1,0,0,0]", "distinct=abc"], ValueError, "radians"),
-        (["robot=panda", "pose=[0.4,0,0.5,1,0,0,0]", "distinct=-1"], ValueError, "> 0"),
-    ],
-)
-def test_cli_bad_input_errors(tiny_ckpt, tmp_path, args, error, message):
-    from ggik.solve.cli import run_solve
-
-    if not any(a.startswith("ckpt=") for a in args):
-        args = [f"ckpt={tiny_ckpt}", *args]
-    with pytest.raises(error, match=message):
-        run_solve(_compose(*args), output_dir=tmp_path)
-
-
-def test_cli_bad_input_is_one_clear_line(tmp_path):
-    res = _cli("robot=nosuchbot", "pose=[0.4,0,0.5,1,0,0,0]", cwd=tmp_path)
-    assert res.returncode != 0
-    assert "ggik.solve: error: unknown robot 'nosuchbot'" in res.stderr
-    assert "Traceback" not in res.stderr
-
-
 @pytest.mark.gpu
 def test_solver_runs_on_the_models_cuda_device(tiny_ckpt, panda, goals):
     if not torch.cuda.is_available():

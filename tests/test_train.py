@@ -191,27 +191,18 @@ def test_fine_tune_from_another_robot_list(tmp_path, smoke_run, erd_robots):
 
 
 def test_bad_checkpoints_and_models(tmp_path, smoke_run):
-    with pytest.raises(CheckpointError, match="checkpoint not found: .*nope.ckpt"):
-        train(_cfg(tmp_path / "a", f"ckpt_path={tmp_path / 'nope.ckpt'}"))
+    # missing or corrupt files and other archs for ckpt_path / init_from on the command line:
+    # tests/test_cli_errors.py
     bad = tmp_path / "bad.ckpt"
     bad.write_bytes(b"\x00garbage")
-    with pytest.raises(CheckpointError, match="corrupt"):
-        train(_cfg(tmp_path / "b", f"ckpt_path={bad}"))
     with pytest.raises(CheckpointError, match="corrupt"):
         GGIK.load_from_checkpoint(bad)
     with pytest.raises(CheckpointError, match="not found"):
         GGIK.load_from_checkpoint(tmp_path / "missing.ckpt")
-    with pytest.raises(TrainError, match="arch='egnn'.*arch='sage'"):
-        train(_cfg(tmp_path / "c", "arch=sage", f"init_from={smoke_run['last_ckpt']}"))
-    with pytest.raises(TrainError, match="arch='egnn'.*arch='gcn'"):
-        train(_cfg(tmp_path / "d", "arch=gcn", f"ckpt_path={smoke_run['last_ckpt']}"))
     with pytest.raises(TrainError, match="hidden_channels: 8 .checkpoint. vs 16"):
         train(
             _cfg(tmp_path / "e", "model.hidden_channels=16", f"init_from={smoke_run['last_ckpt']}")
         )
-    with pytest.raises(TrainError, match="not both"):
-        last = smoke_run["last_ckpt"]
-        train(_cfg(tmp_path / "f", f"init_from={last}", f"ckpt_path={last}"))
     # resuming must continue the same objective; fine-tuning may change it
     with pytest.raises(TrainError, match="pose_weight: 0.0 .checkpoint. vs 1.0"):
         train(_cfg(tmp_path / "g", "model.pose_weight=1.0", f"ckpt_path={smoke_run['last_ckpt']}"))
@@ -237,19 +228,6 @@ def test_fine_tune_the_shipped_model_with_the_default_objective(tmp_path):
     model = GGIK.load_from_checkpoint(r["last_ckpt"])
     assert model.cvae.pose_weight == 10.0 and model.cvae.fix_anchors
     assert r["metrics"]["train/pose"] > 0
-
-
-def test_bad_config_values(tmp_path):
-    from ggik.robots import RobotError
-
-    with pytest.raises(RobotError, match="unknown robot 'r2d2'.*kuka, lwa4d, lwa4p, panda, ur10"):
-        train(_cfg(tmp_path / "a", "data.robots=[panda,r2d2]"))
-    with pytest.raises(TrainError, match="mixture"):
-        train(_cfg(tmp_path / "b", "data.mixture=zipf"))
-    with pytest.raises(TrainError, match="model"):
-        train(_cfg(tmp_path / "c", "model.arch=transformer"))
-    with pytest.raises(ValueError, match="optim.optimizer.name='lion'"):
-        train(_cfg(tmp_path / "d", "optim.optimizer.name=lion"))
 
 
 def test_wandb_offline_decision(monkeypatch, tmp_path):
@@ -336,16 +314,6 @@ def test_wandb_without_network_runs_offline(tmp_path):
     offline = list((run_dir / "wandb").glob("offline-run-*"))
     assert offline, sorted(str(x) for x in run_dir.rglob("*"))[:50]
     assert (run_dir / "checkpoints" / "last.ckpt").is_file()
-
-
-def test_cli_bad_input_gives_one_clear_message(tmp_path):
-    p = _run(tmp_path, "experiment=smoke", "data.robots=[panda,r2d2]", timeout=120)
-    assert p.returncode == 2
-    assert "ggik.train: error: data.robots: unknown robot 'r2d2'" in p.stderr
-    assert "kuka, lwa4d, lwa4p, panda, ur10" in p.stderr
-    assert "Traceback" not in p.stderr
-    # unknown arch and missing or corrupt checkpoints: test_configs.py and
-    # test_bad_checkpoints_and_models check the same messages without another process start
 
 
 def test_ddp_two_cpu_processes(tmp_path):

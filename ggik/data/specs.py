@@ -60,8 +60,11 @@ def normalize_robot_specs(specs: RobotSpec | Sequence[RobotSpec]) -> list[dict]:
     return out
 
 
-def load_robots(specs: RobotSpec | Sequence[RobotSpec]) -> list[Robot]:
-    """Load every robot of a robot list (see :func:`normalize_robot_specs`).
+def load_robots(
+    specs: RobotSpec | Sequence[RobotSpec], setting: str = "data.robots"
+) -> list[Robot]:
+    """Load every robot of a robot list (see :func:`normalize_robot_specs`); ``setting`` is
+    the name error messages give the list.
 
     Raises:
         RobotError: an unknown name (the message lists the built-in robots) or a bad URDF.
@@ -71,11 +74,11 @@ def load_robots(specs: RobotSpec | Sequence[RobotSpec]) -> list[Robot]:
         try:
             robots.append(load_robot(spec["path"], spec["base_link"], spec["ee_link"]))
         except RobotError as err:
-            raise RobotError(f"data.robots: {err}") from None
+            raise RobotError(f"{setting}: {err}") from None
     names = [r.name for r in robots]
     dupes = sorted({n for n in names if names.count(n) > 1})
     if dupes:
-        raise ValueError(f"data.robots: robot(s) listed twice: {dupes}")
+        raise ValueError(f"{setting}: robot(s) listed twice: {dupes}")
     return robots
 
 

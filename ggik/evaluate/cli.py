@@ -97,14 +97,17 @@ def run_evaluate(cfg, output_dir: Path) -> list[dict]:
         ``elbo`` (test-set loss terms or None), ``robots`` (Table I rows).
     """
     from ..data import ProblemSet, load_robots
-    from ..solve.cli import load_solver, pick_device
+    from ..solve.cli import float_setting, int_setting, load_solver, pick_device
 
     output_dir = Path(output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
     device = pick_device(cfg.get("device", "auto"))
     ckpts = _as_list(cfg.get("ckpt"))
-    robots = load_robots(list(cfg.robots))
-    num_problems = int(cfg.num_problems)
+    robots = load_robots(list(cfg.robots), setting="robots")
+    num_problems = int_setting(cfg, "num_problems")
+    num_samples, sample_seed = int_setting(cfg, "num_samples"), int_setting(cfg, "sample_seed")
+    goals_per_pass = int_setting(cfg, "goals_per_pass")
+    threshold = float_setting(cfg, "distinct_threshold_rad")
     if num_problems < len(robots):
         raise ValueError(f"num_problems={num_problems} is fewer than the {len(robots)} robots")
     per_robot = num_problems // len(robots)
@@ -115,7 +118,7 @@ def run_evaluate(cfg, output_dir: Path) -> list[dict]:
     problems = ProblemSet(
         robots,
         per_robot,
-        seed=int(cfg.seed),
+        seed=int_setting(cfg, "seed"),
         split=str(cfg.split),
         cache_dir=False if cache_dir is False else cache_dir,
     )
@@ -129,16 +132,17 @@ def run_evaluate(cfg, output_dir: Path) -> list[dict]:
         results = evaluate(
             solver,
             problems,
-            num_samples=int(cfg.num_samples),
+            num_samples=num_samples,
             refine=bool(cfg.refine),
-            seed=int(cfg.sample_seed),
-            distinct_threshold_rad=float(cfg.distinct_threshold_rad),
-            goals_per_pass=int(cfg.goals_per_pass),
+            seed=sample_seed,
+            distinct_threshold_rad=threshold,
+            goals_per_pass=goals_per_pass,
             progress=bool(cfg.get("progress", True)),
         )
         elbo = None
         if cfg.elbo:
-            elbo = test_elbo(solver.cvae, problems, int(cfg.elbo_batch_size), int(cfg.sample_seed))
+            batch = int_setting(cfg, "elbo_batch_size")
+            elbo = test_elbo(solver.cvae, problems, batch, sample_seed)
         suffix = f"_{label}" if many else ""
         md = table_i_markdown(results)
         if elbo is not None:

@@ -14,7 +14,15 @@ from ..metrics import M_TO_MM, RAD_TO_DEG
 from ._goals import GoalError, pose_from_xyz_quat
 from .solution import IKSolution
 
-__all__ = ["run_solve", "load_poses", "write_solutions", "format_solutions", "config_dir"]
+__all__ = [
+    "run_solve",
+    "load_poses",
+    "write_solutions",
+    "format_solutions",
+    "config_dir",
+    "int_setting",
+    "float_setting",
+]
 
 log = logging.getLogger("ggik.solve")
 
@@ -24,6 +32,22 @@ def config_dir() -> str:
     from ..train import config_dir as _train_config_dir
 
     return str(_train_config_dir())
+
+
+def int_setting(cfg, name: str, default=None) -> int:
+    """``cfg[name]`` as an int, or a ValueError that names the setting."""
+    value = cfg.get(name, default)
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ValueError(f"{name} must be an integer, got {value!r}")
+    return value
+
+
+def float_setting(cfg, name: str, default=None) -> float:
+    """``cfg[name]`` as a float, or a ValueError that names the setting."""
+    value = cfg.get(name, default)
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ValueError(f"{name} must be a number, got {value!r}")
+    return float(value)
 
 
 def pick_device(name: str) -> torch.device:
@@ -48,7 +72,15 @@ def load_poses(path: str | Path) -> torch.Tensor:
     """
     path = Path(path).expanduser()
     if not path.is_file():
-        raise GoalError(f"pose_file {str(path)!r} does not exist")
+        what = "is not a file" if path.exists() else "does not exist"
+        raise GoalError(f"pose_file {str(path)!r} {what}")
+    try:
+        return _read_poses(path)
+    except (OSError, UnicodeDecodeError) as exc:
+        raise GoalError(f"pose_file {str(path)!r} cannot be read: {exc}") from None
+
+
+def _read_poses(path: Path) -> torch.Tensor:
     if path.suffix.lower() == ".npy":
         try:
             arr = np.load(path, allow_pickle=False)
@@ -177,33 +209,43 @@ def _goals_from_cfg(cfg) -> torch.Tensor:
         raise GoalError(f"pose={pose!r}: expected 7 numbers [x,y,z,qw,qx,qy,qz]") from None
     if arr.shape == (16,):
         return torch.from_numpy(arr.reshape(1, 4, 4).copy())
-    return pose_from_xyz_quat(arr.reshape(-1, 7) if arr.size % 7 == 0 else arr)
+    try:
+        return pose_from_xyz_quat(arr.reshape(-1, 7) if arr.size % 7 == 0 else arr)
+    except GoalError as err:
+        raise GoalError(f"pose={arr.tolist()}: {err}") from None
 
 
 def load_solver(ckpt, device: torch.device):
     """A solver from ``ckpt`` (a path), or the pretrained one when ``ckpt`` is None."""
+    from ..training.checkpoint import CheckpointError
     from .solver import IKSolver
 
-    if ckpt in (None, "", "pretrained"):
-        return IKSolver.pretrained(map_location=device), "pretrained"
-    return IKSolver.from_checkpoint(ckpt, map_location=device), str(ckpt)
+    try:
+        if ckpt in (None, "", "pretrained"):
+            return IKSolver.pretrained(map_location=device), "pretrained"
+        return IKSolver.from_checkpoint(ckpt, map_location=device), str(ckpt)
+    except CheckpointError as err:
+        raise CheckpointError(f"ckpt: {err}") from None
 
 
 def run_solve(cfg, output_dir: Path | None = None) -> IKSolution:
     """The body of ``python -m ggik.solve`` (a plain function, testable without Hydra)."""
-    from ..robots import load_robot
+    from ..robots import RobotError, load_robot
 
     device = pick_device(cfg.get("device", "auto"))
-    robot = load_robot(cfg.robot, cfg.get("base_link"), cfg.get("ee_link"))
+    try:
+        robot = load_robot(cfg.robot, cfg.get("base_link"), cfg.get("ee_link"))
+    except RobotError as err:
+        raise RobotError(f"robot: {err}") from None
     T_goal = _goals_from_cfg(cfg)
     solver, source = load_solver(cfg.get("ckpt"), device)
-    generator = torch.Generator(device=solver.device).manual_seed(int(cfg.get("seed", 0)))
+    generator = torch.Generator(device=solver.device).manual_seed(int_setting(cfg, "seed", 0))
     start = time.perf_counter()
     sol = solver.solve(
         robot,
         T_goal,
-        num_samples=int(cfg.num_samples),
-        k=None if cfg.get("k") is None else int(cfg.k),
+        num_samples=int_setting(cfg, "num_samples"),
+        k=None if cfg.get("k") is None else int_setting(cfg, "k"),
         refine=bool(cfg.refine),
         generator=generator,
         distinct=cfg.get("distinct"),  # checked by the solver
@@ -216,7 +258,7 @@ def run_solve(cfg, output_dir: Path | None = None) -> IKSolution:
         f"{cfg.num_samples} samples each{' + refinement' if cfg.refine else ''}, model "
         f"{source} on {solver.device}: {elapsed:.3f} s"
     )
-    print(format_solutions(sol, T_goal, show=int(cfg.get("show", 5))))
+    print(format_solutions(sol, T_goal, show=int_setting(cfg, "show", 5)))
     print(
         f"success: {int(sol.any_success.sum())}/{sol.num_goals} goals solved within "
         f"{sol.tolerance[0]:g} mm / {sol.tolerance[1]:g} deg; best position error "
