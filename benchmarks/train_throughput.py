@@ -1,12 +1,19 @@
 """Training throughput (graphs/s) of the `default` and `paper` presets for each architecture.
 
     python benchmarks/train_throughput.py [--steps 8] [--warmup 3] [--presets default paper]
-        [--archs egnn sage gat gcn mpnn] [--threads N]
+        [--archs egnn sage gat gcn mpnn] [--threads N] [--fault-checks-ab BLOCKS]
 
 One training step = build the batch from the seeded stream + forward + loss + backward +
-gradient clipping + AdamW step, exactly as in `python -m ggik.train` (same configs, composed
-with Hydra). Reports the median step time over `--steps` timed steps after `--warmup` steps,
-split into data generation and model time. Compare rows of one run (the machine is shared).
+the check for a non-finite loss or gradient (the module's Lightning hooks) + gradient clipping
++ AdamW step, exactly as in `python -m ggik.train` (same configs, composed with Hydra). Reports
+the median step time over `--steps` timed steps after `--warmup` steps, split into data
+generation and model time. Compare rows of one run (the machine is shared).
+
+``--fault-checks-ab BLOCKS`` instead times what the guards against bad steps cost, inside one
+process: BLOCKS blocks of ``--steps`` steps each, alternately with the checks (the module's
+hooks for non-finite losses and gradients, and the 0/0-safe atan2 of the joint recovery) and
+without them (no hooks, plain ``torch.atan2``), in the order on-off, off-on, ...; it prints the
+median step time of each and their ratio.
 """
 
 from __future__ import annotations
@@ -36,7 +43,7 @@ def compose(preset: str, arch: str):
         )
 
 
-def bench(preset: str, arch: str, steps: int, warmup: int, device: str, seed: int) -> dict:
+def _setup(preset: str, arch: str, device: str, seed: int):
     from omegaconf import OmegaConf
 
     from ggik.data import ProblemStream, load_robots
@@ -53,25 +60,40 @@ def bench(preset: str, arch: str, steps: int, warmup: int, device: str, seed: in
     stream = ProblemStream(robots, data["batch_size"], 10**9, seed=seed, mixture=data["mixture"])
     robots = [r.to(device) for r in robots]  # for the pose term of the loss, if it is on
     clip = cfg["trainer"].get("gradient_clip_val") or 0.0
+    return cfg, module, optimizer, stream, robots, clip
+
+
+def _step(i, module, optimizer, stream, robots, clip, device, checks=True):
+    """One training step; (data seconds, model seconds)."""
+    t0 = time.perf_counter()
+    full, partial = stream.batch(i)
+    full, partial = full.to(device), partial.to(device)
+    t1 = time.perf_counter()
+    out = module.cvae.loss(full, partial, robots=robots)
+    optimizer.zero_grad(set_to_none=True)
+    if checks:
+        module.on_before_backward(out["loss"])  # the bad-step check, hooked in as Lightning does
+    out["loss"].backward()
+    if checks:
+        module.on_before_optimizer_step(optimizer)
+    if clip:
+        torch.nn.utils.clip_grad_norm_(module.parameters(), clip)
+    optimizer.step()
+    if device.startswith("cuda"):
+        torch.cuda.synchronize()
+    return t1 - t0, time.perf_counter() - t1
+
+
+def bench(preset: str, arch: str, steps: int, warmup: int, device: str, seed: int) -> dict:
+    cfg, module, optimizer, stream, robots, clip = _setup(preset, arch, device, seed)
     data_t, model_t = [], []
     for i in range(warmup + steps):
-        t0 = time.perf_counter()
-        full, partial = stream.batch(i)
-        full, partial = full.to(device), partial.to(device)
-        t1 = time.perf_counter()
-        out = module.cvae.loss(full, partial, robots=robots)
-        optimizer.zero_grad(set_to_none=True)
-        out["loss"].backward()
-        if clip:
-            torch.nn.utils.clip_grad_norm_(module.parameters(), clip)
-        optimizer.step()
-        if device.startswith("cuda"):
-            torch.cuda.synchronize()
-        t2 = time.perf_counter()
+        d, m = _step(i, module, optimizer, stream, robots, clip, device)
         if i >= warmup:
-            data_t.append(t1 - t0)
-            model_t.append(t2 - t1)
+            data_t.append(d)
+            model_t.append(m)
     step = statistics.median([a + b for a, b in zip(data_t, model_t, strict=True)])
+    data = cfg["data"]
     return {
         "preset": preset,
         "arch": arch,
@@ -84,6 +106,31 @@ def bench(preset: str, arch: str, steps: int, warmup: int, device: str, seed: in
     }
 
 
+def fault_checks_ab(preset, arch, blocks, steps, warmup, device, seed) -> dict:
+    """Median step time with and without the bad-step checks, alternating blocks."""
+    from ggik.graph import recover
+
+    cfg, module, optimizer, stream, robots, clip = _setup(preset, arch, device, seed)
+    safe_atan2 = recover._atan2
+    times = {True: [], False: []}
+    i = 0
+    for _ in range(warmup):
+        _step(i, module, optimizer, stream, robots, clip, device)
+        i += 1
+    try:
+        for b in range(blocks):
+            on = (b % 2 == 0) == (b // 2 % 2 == 0)  # on, off, off, on, on, off, ...
+            recover._atan2 = safe_atan2 if on else torch.atan2
+            for _ in range(steps):
+                times[on].append(sum(_step(i, module, optimizer, stream, robots, clip, device, on)))
+                i += 1
+    finally:
+        recover._atan2 = safe_atan2
+    on_ms = 1e3 * statistics.median(times[True])
+    off_ms = 1e3 * statistics.median(times[False])
+    return {"preset": preset, "arch": arch, "on_ms": on_ms, "off_ms": off_ms, "n": len(times[True])}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=8)
@@ -93,6 +140,7 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=None)
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--fault-checks-ab", type=int, default=0, metavar="BLOCKS")
     args = parser.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -107,6 +155,18 @@ def main() -> None:
         f"ggik={ggik.__version__} threads={torch.get_num_threads()} seed={args.seed} "
         f"steps={args.steps} (median after {args.warmup} warm-up)"
     )
+    if args.fault_checks_ab:
+        print(f"{'preset':8s} {'arch':5s} {'steps':>6s} {'with ms':>8s} {'without ms':>11s} ratio")
+        for p in args.presets:
+            for a in args.archs:
+                r = fault_checks_ab(
+                    p, a, args.fault_checks_ab, args.steps, args.warmup, args.device, args.seed
+                )
+                print(
+                    f"{p:8s} {a:5s} {r['n']:6d} {r['on_ms']:8.2f} {r['off_ms']:11.2f} "
+                    f"{r['on_ms'] / r['off_ms']:.3f}"
+                )
+        return
     rows = [
         bench(p, a, args.steps, args.warmup, args.device, args.seed)
         for p in args.presets
