@@ -23,6 +23,8 @@ The table shows the mean over seeds with the spread (max - min) of ``best32``; o
 on this machine is as large as many effects, so compare variants with >= 2 seeds, run in the
 same invocation. Results land in ``--out`` (one run directory each, ``results.csv`` and
 ``results.md``); a run whose directory already holds a finished result is not trained again.
+The runs train a copy of the package taken when the study starts (``--out``/code; ``--live``:
+the working tree itself), so edits made while a study runs do not reach it.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ import csv
 import json
 import os
 import platform
+import shutil
 import subprocess
 import sys
 import time
@@ -83,7 +86,24 @@ def overrides(variant: list[str], robot: str, seed: int, steps: int, threads: in
     ]
 
 
-def train_one(python: str, directory: Path, args: list[str]) -> dict:
+def snapshot(out: Path) -> Path:
+    """Copy the package and its configs into ``out/code`` (once per study): every run of a
+    study then trains the same code, even while the working tree changes."""
+    repo = Path(__file__).resolve().parent.parent
+    code = out / "code"
+    if not (code / "ggik").is_dir():
+        tmp = out / "code.tmp"
+        shutil.rmtree(tmp, ignore_errors=True)
+        tmp.mkdir(parents=True)
+        ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
+        shutil.copytree(repo / "ggik", tmp / "ggik", ignore=ignore)
+        shutil.copytree(repo / "conf", tmp / "conf", ignore=ignore)
+        shutil.copy2(repo / "pyproject.toml", tmp / "pyproject.toml")
+        tmp.rename(code)
+    return code
+
+
+def train_one(python: str, directory: Path, args: list[str], code: Path | None) -> dict:
     """Train one run (unless it already finished) and return its result row."""
     result_file = directory / "result.json"
     if result_file.is_file():
@@ -93,6 +113,8 @@ def train_one(python: str, directory: Path, args: list[str]) -> dict:
     env = dict(os.environ)
     env.setdefault("MALLOC_MMAP_THRESHOLD_", "1073741824")
     env.setdefault("MALLOC_TRIM_THRESHOLD_", "1073741824")
+    if code is not None:
+        env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(code), env.get("PYTHONPATH")]))
     t0 = time.perf_counter()
     with open(directory / "stdout.log", "w") as log:
         proc = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, env=env, check=False)
@@ -172,6 +194,9 @@ def main() -> None:
     parser.add_argument(
         "--define", nargs="*", default=[], help="new variants: name=override,override,..."
     )
+    parser.add_argument(
+        "--live", action="store_true", help="train the working tree, not a snapshot of it"
+    )
     parser.add_argument("--list", action="store_true")
     parser.add_argument("--summarize", type=Path)
     args = parser.parse_args()
@@ -196,6 +221,7 @@ def main() -> None:
 
     out = args.out.resolve()
     out.mkdir(parents=True, exist_ok=True)
+    code = None if args.live else snapshot(out)
     print(
         f"device=cpu ({platform.processor() or platform.machine()}, {os.cpu_count()} cores) "
         f"torch={torch.__version__} ggik={ggik.__version__} python={platform.python_version()} "
@@ -211,7 +237,7 @@ def main() -> None:
 
     def work(job):
         variant, robot, seed, directory, ovr = job
-        row = train_one(sys.executable, directory, ovr)
+        row = train_one(sys.executable, directory, ovr, code)
         row.update(variant=variant, robot=robot, seed=seed)
         (directory / "result.json").write_text(json.dumps(row, indent=1))
         print(

@@ -16,3 +16,5 @@ mixture: node       # node: each node draws its own mixture component; graph: on
 recon_sigma: 1.0    # likelihood std (m) of the decoded positions, or learned
 start: origin       # where the decoder starts unknown nodes: origin, or chain (base-goal lines)
 decoder_passes: 1   # weight-shared decoder passes, each refining the previous positions
+encoder_layers: null  # null: num_layers
+squared_distances: false  # also give the GNNs the squared known distances

@@ -46,7 +46,9 @@ class _Graph:
 
     __slots__ = ("h", "pos", "edge_index", "edge_feat", "batch", "ptr", "num_graphs", "known")
 
-    def __init__(self, graph, role: str, node_channels: int, edge_channels: int, dtype):
+    def __init__(
+        self, graph, role: str, node_channels: int, edge_channels: int, dtype, squared=False
+    ):
         if not isinstance(graph, (Data, Batch)):
             raise ValueError(f"{role} must be a torch_geometric Data or Batch, got {type(graph)}")
         for name in ("pos", "h", "edge_index", "edge_attr", "known_edge"):
@@ -72,7 +74,11 @@ class _Graph:
         self.pos = pos
         self.edge_index = graph.edge_index
         # Models see [edge_attr, known_edge]: a known length of 0 must differ from an unknown.
-        self.edge_feat = torch.cat([edge_attr.to(dtype), graph.known_edge.to(dtype)[:, None]], -1)
+        # With ``squared`` also edge_attr^2, so that a layer's first linear map can form the
+        # residual d^2 - a^2 of a known distance a from the current squared distance d^2.
+        edge_attr = edge_attr.to(dtype)
+        parts = [edge_attr, edge_attr.square()] if squared else [edge_attr]
+        self.edge_feat = torch.cat([*parts, graph.known_edge.to(dtype)[:, None]], -1)
         if isinstance(graph, Batch):
             self.batch, self.ptr, self.num_graphs = graph.batch, graph.ptr, graph.num_graphs
         else:
@@ -179,6 +185,8 @@ class CVAE(nn.Module):
             unknown nodes move. (default: ``False``)
         decoder_layers (int, optional): layers of the decoder (``None``: ``num_layers``).
             (default: ``None``)
+        encoder_layers (int, optional): layers of the encoder (``None``: ``num_layers``).
+            (default: ``None``)
         pose_weight (float): weight of the ``pose`` term in ``loss`` (0: off; needs the
             robots, see :meth:`loss`). (default: 0.0)
 
@@ -209,10 +217,12 @@ class CVAE(nn.Module):
         fix_anchors: bool = False,
         decoder_layers: int | None = None,
         pose_weight: float = 0.0,
+        encoder_layers: int | None = None,
         mixture: str = "node",
         recon_sigma: float | str = 1.0,
         start: str = "origin",
         decoder_passes: int = 1,
+        squared_distances: bool = False,
     ):
         super().__init__()
         _layer_class(arch)  # unknown names fail here, with the list of registered ones
@@ -235,6 +245,9 @@ class CVAE(nn.Module):
         if decoder_layers is not None:
             check_positive_int("decoder_layers", decoder_layers)
         self.decoder_layers = decoder_layers
+        if encoder_layers is not None:
+            check_positive_int("encoder_layers", encoder_layers)
+        self.encoder_layers = encoder_layers
         self.pose_weight = check_float("pose_weight", pose_weight, 0.0, math.inf)
         self.mixture = check_choice("mixture", mixture, MIXTURES)
         if recon_sigma == "learned":
@@ -248,16 +261,19 @@ class CVAE(nn.Module):
             self.log_recon_sigma = None
         self.start = check_choice("start", start, STARTS)
         self.decoder_passes = check_positive_int("decoder_passes", decoder_passes)
+        self.squared_distances = check_bool("squared_distances", squared_distances)
 
         L, K = latent_channels, num_components
         common = dict(
             arch=arch,
             hidden_channels=hidden_channels,
             num_layers=num_layers,
-            edge_channels=edge_channels,
+            # the GNNs see edge_attr (and its square) and the known flag
+            edge_channels=edge_channels + (edge_channels - 1) * squared_distances,
             layer_options=self.layer_options,
         )
-        self.encoder = GNN(in_channels=node_channels, out_channels=2 * L, **common)
+        enc = dict(common, num_layers=encoder_layers or num_layers)
+        self.encoder = GNN(in_channels=node_channels, out_channels=2 * L, **enc)
         self.prior_net = GNN(in_channels=node_channels, out_channels=K * (1 + 2 * L), **common)
         dec = dict(common, num_layers=decoder_layers or num_layers)
         self.decoder = GNN(in_channels=L + node_channels, pos_out=True, **dec)
@@ -281,11 +297,13 @@ class CVAE(nn.Module):
             "min_scale": self.min_scale,
             "fix_anchors": self.fix_anchors,
             "decoder_layers": self.decoder_layers,
+            "encoder_layers": self.encoder_layers,
             "pose_weight": self.pose_weight,
             "mixture": self.mixture,
             "recon_sigma": self.recon_sigma,
             "start": self.start,
             "decoder_passes": self.decoder_passes,
+            "squared_distances": self.squared_distances,
         }
 
     def reset_parameters(self) -> None:
@@ -298,12 +316,17 @@ class CVAE(nn.Module):
 
     def _unpack(self, graph, role: str) -> _Graph:
         dtype = self.encoder.embed.weight.dtype
-        return _Graph(graph, role, self.node_channels, self.edge_channels, dtype)
+        return _Graph(
+            graph, role, self.node_channels, self.edge_channels, dtype, self.squared_distances
+        )
 
     def _scale(self, raw: Tensor) -> Tensor:
         # raw is a strided slice of the head's output. softplus of a contiguous copy is ~13x
         # faster, but vectorised kernels round by an element's position in the tensor, and a
-        # batch of goals must sample exactly what each goal alone does.
+        # batch of goals must sample exactly what each goal alone does: so only training,
+        # where that does not matter, takes the copy.
+        if self.training and torch.is_grad_enabled():
+            raw = raw.contiguous()
         return F.softplus(raw) + self.min_scale
 
     @staticmethod

@@ -14,6 +14,8 @@ __all__ = [
     "read_checkpoint",
     "newest_intact_checkpoint",
     "compare_model_configs",
+    "complete_model_config",
+    "PREDATING_VALUES",
 ]
 
 # Stored as checkpoint["ggik"]["format"]; bump on incompatible changes of the module's layout.
@@ -108,29 +110,38 @@ TUNABLE_OPTIONS = frozenset(
 )
 
 
-def _cvae_defaults() -> dict:
-    import inspect
+#: CVAE options added after checkpoints were first written, with the behaviour a model had
+#: before the option existed. A checkpoint that does not mention one was trained that way, so
+#: loading fills these values in, never the current defaults (which may differ).
+PREDATING_VALUES = {
+    "fix_anchors": False,
+    "decoder_layers": None,
+    "pose_weight": 0.0,
+    "mixture": "node",
+    "recon_sigma": 1.0,
+    "start": "origin",
+    "decoder_passes": 1,
+    "encoder_layers": None,
+    "squared_distances": False,
+}
 
-    from ..models import CVAE
 
-    return {
-        name: p.default
-        for name, p in inspect.signature(CVAE).parameters.items()
-        if p.default is not inspect.Parameter.empty
-    }
+def complete_model_config(model: dict) -> dict:
+    """A saved model config with the options it predates filled in (:data:`PREDATING_VALUES`)."""
+    return {**PREDATING_VALUES, **model}
 
 
 def compare_model_configs(saved: dict, current: dict, ignore=()) -> list[str]:
     """Human-readable differences ``key: saved -> current`` between two model configs.
 
-    Options a config does not mention (a checkpoint written before an option existed) count as
-    the CVAE's default. Keys in ``ignore`` are not compared (e.g. :data:`TUNABLE_OPTIONS` when
-    fine-tuning)."""
-    defaults = _cvae_defaults()
+    Options ``saved`` does not mention (a checkpoint written before an option existed) count
+    as the value the model was trained with (:func:`complete_model_config`). Keys in
+    ``ignore`` are not compared (e.g. :data:`TUNABLE_OPTIONS` when fine-tuning)."""
+    saved = complete_model_config(saved)
     diffs = []
     for key in sorted((set(saved) | set(current)) - set(ignore)):
-        a = saved.get(key, defaults.get(key, "<unset>"))
-        b = current.get(key, defaults.get(key, "<unset>"))
+        a = saved.get(key, "<unset>")
+        b = current.get(key, "<unset>")
         if a != b:
             diffs.append(f"{key}: {a!r} (checkpoint) vs {b!r} (this run)")
     return diffs

@@ -13,7 +13,13 @@ import torch
 
 from ..data.problems import make_generator
 from ..metrics import M_TO_MM, RAD_TO_DEG, is_success, pose_errors
-from .checkpoint import CHECKPOINT_FORMAT, CheckpointError, first_intact, read_checkpoint
+from .checkpoint import (
+    CHECKPOINT_FORMAT,
+    CheckpointError,
+    complete_model_config,
+    first_intact,
+    read_checkpoint,
+)
 
 __all__ = [
     "GGIK",
@@ -243,7 +249,9 @@ class GGIK(pl.LightningModule):
         Raises:
             CheckpointError: missing, corrupt, not a ggik checkpoint, or a newer format.
         """
-        read_checkpoint(checkpoint_path)
+        ckpt = read_checkpoint(checkpoint_path)
+        if "model" not in kwargs:  # options the checkpoint predates: the values it trained with
+            kwargs["model"] = complete_model_config(ckpt["hyper_parameters"]["model"])
         return super().load_from_checkpoint(checkpoint_path, map_location=map_location, **kwargs)
 
     def on_save_checkpoint(self, checkpoint: dict) -> None:
