@@ -430,6 +430,10 @@ def format_summary(result: dict) -> str:
     for key in ("val/elbo", "val/recon", "val/kl"):
         if key in m:
             lines.append(f"  {key}: {m[key]:.4f}")
+    if m.get("train/skipped_steps"):
+        lines.append(
+            f"  skipped steps (non-finite loss or gradient): {int(m['train/skipped_steps'])}"
+        )
     return "\n".join(lines)
 
 

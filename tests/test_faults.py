@@ -21,7 +21,7 @@ import torch
 from lightning.pytorch.callbacks import Callback
 from test_train import _cfg
 
-from ggik.train import TrainError, train
+from ggik.train import TrainError, format_summary, train
 from ggik.training import GGIK, NonFiniteTrainingError
 
 # -- a bad step is skipped, never applied --------------------------------------------------------
@@ -81,6 +81,7 @@ def test_nan_in_a_batch_or_a_gradient_is_skipped_and_counted(tmp_path):
         else:
             assert not same_weights and not _same_optimizer_state(o0, o1), f"step {i} was lost"
     assert r["metrics"]["train/skipped_steps"] == 2
+    assert "skipped steps (non-finite loss or gradient): 2" in format_summary(r)
     for value in GGIK.load_from_checkpoint(r["last_ckpt"]).state_dict().values():
         assert bool(torch.isfinite(value).all())
     saved = torch.load(r["last_ckpt"], weights_only=True)["ggik"]

@@ -6,6 +6,7 @@ import json
 import math
 from pathlib import Path
 
+from .._io import atomic_write_text
 from .protocol import evaluate, summarize, test_elbo
 from .report import table_i_markdown, table_i_rows, table_ii_markdown, table_ii_rows, write_csv
 
@@ -164,7 +165,9 @@ def run_evaluate(cfg, output_dir: Path) -> list[dict]:
                 "robots": [r.as_row() for r in results],
             }
         )
-    (output_dir / SUMMARY_NAME).write_text(json.dumps(_json_safe({"entries": entries}), indent=1))
+    # atomic: `python -m ggik.evaluate.summary` reads it, also from jobs killed meanwhile
+    summary = json.dumps(_json_safe({"entries": entries}), indent=1)
+    atomic_write_text(output_dir / SUMMARY_NAME, summary)
     if many:
         md = table_ii_markdown(entries)
         (output_dir / "table_ii.md").write_text(md + "\n")
