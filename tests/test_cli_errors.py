@@ -4,8 +4,8 @@ the setting, never a traceback.
 
 Every case runs in this process (the entry point's ``main()`` with ``sys.argv`` set, output
 captured at the file-descriptor level, an uncaught ``SystemExit`` turned into its exit code
-and message as the interpreter would); one case per command also runs as a real process, and
-``-m slow`` runs every case as a real process too.
+and message as the interpreter would); one case of ggik.train and one of ggik.solve also run
+as real processes, and ``-m slow`` runs every case as a real process too.
 """
 
 from __future__ import annotations
@@ -80,8 +80,8 @@ CASES = [
     ("evaluate", ["num_problems=lots"], "num_problems", 1),
     ("evaluate", ["num_samples=0", "num_problems=5"], "num_samples", 1),
 ]
-# a real process for one case of each command in the default suite (seconds each)
-AS_PROCESS = {0, 16, 32}
+# real processes in the default suite: one case of ggik.train and one of ggik.solve (seconds each)
+AS_PROCESS = {0, 16}
 
 
 def _args(command: str, args: list[str], files: dict, run_dir: Path) -> list[str]:
