@@ -115,6 +115,33 @@ def test_registry_holds_the_five_layers():
 
 
 @pytest.mark.parametrize("name", ARCHS)
+def test_shared_options_mean_the_same_in_every_layer(name):
+    # act, norm and dropout are checked and stored by GNNLayer.init_common: act is the module
+    # PyG's activation resolver makes, everywhere (also inside the edge MLPs)
+    layer = build_layer(name, F, EDGE, act="gelu", norm=False, dropout=0.25)
+    assert isinstance(layer.act, torch.nn.GELU)
+    assert (layer.channels, layer.edge_channels, layer.norm, layer.dropout) == (
+        F,
+        EDGE,
+        False,
+        0.25,
+    )
+    for module in layer.modules():
+        if hasattr(module, "edge_mlp"):
+            assert module.edge_mlp.act is layer.act
+    with pytest.raises(ValueError, match=r"^act must be one of \['gelu', 'relu', 'silu', 'tanh'\]"):
+        build_layer(name, F, EDGE, act="swish")
+    with pytest.raises(ValueError, match=r"^dropout must be a number in \[0.0, 1.0\)"):
+        build_layer(name, F, EDGE, dropout=1.0)
+
+
+def test_egnn_builds_no_aggregation_module_it_would_not_use():
+    layer = build_layer("egnn", F, EDGE, msg_agg="mean")
+    assert layer.aggr is None and layer.aggr_module is None and layer.msg_agg == "mean"
+    assert build_layer("mpnn", F, EDGE, aggr="max").aggr_module is not None  # mpnn's max uses it
+
+
+@pytest.mark.parametrize("name", ARCHS)
 def test_option_tables_cover_every_option(name):
     options = set(layer_options(name))
     assert options == set(OPTION_VALUES[name]), "add the new option to OPTION_VALUES"

@@ -13,7 +13,7 @@ from torch_geometric.utils import scatter
 
 from ..nn import GNN
 from ..nn._utils import check_bool, check_choice, check_float, check_positive_int
-from ..nn.registry import _layer_class
+from ..nn.registry import layer_class
 
 __all__ = ["CVAE", "PAPER_CONFIG", "MIXTURES", "STARTS"]
 
@@ -225,7 +225,7 @@ class CVAE(nn.Module):
         squared_distances: bool = False,
     ):
         super().__init__()
-        _layer_class(arch)  # unknown names fail here, with the list of registered ones
+        layer_class(arch)  # unknown names fail here, with the list of registered ones
         if layer_options is not None and not isinstance(layer_options, Mapping):
             raise ValueError(f"layer_options must be a dict, got {type(layer_options)}")
         self.arch = arch

@@ -11,13 +11,14 @@ from .convs import GATLayer, GCNLayer, SAGELayer
 from .egnn import EGNNLayer
 from .gnn import GNN
 from .mpnn import MPNNLayer
-from .registry import LAYERS, GNNLayer, build_layer, layer_options, register_layer
+from .registry import LAYERS, GNNLayer, build_layer, layer_class, layer_options, register_layer
 
 __all__ = [
     "LAYERS",
     "GNNLayer",
     "register_layer",
     "build_layer",
+    "layer_class",
     "layer_options",
     "EGNNLayer",
     "MPNNLayer",

@@ -3,24 +3,21 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 
 import torch
-import torch.nn.functional as F
 from torch import Tensor, nn
+from torch_geometric.nn.resolver import activation_resolver
 
-ACTIVATIONS: dict[str, Callable[[Tensor], Tensor]] = {
-    "silu": F.silu,
-    "relu": F.relu,
-    "gelu": F.gelu,
-    "tanh": torch.tanh,
-}
+#: the names a layer's ``act`` option accepts
+ACTIVATIONS = ("gelu", "relu", "silu", "tanh")
 
 
-def resolve_act(act: str) -> Callable[[Tensor], Tensor]:
+def resolve_act(act: str) -> nn.Module:
+    """The activation module called ``act`` (one of :data:`ACTIVATIONS`), made by PyG's
+    ``activation_resolver``: ``"silu"`` -> ``torch.nn.SiLU()``, and so on."""
     if act not in ACTIVATIONS:
-        raise ValueError(f"act must be one of {sorted(ACTIVATIONS)}, got {act!r}")
-    return ACTIVATIONS[act]
+        raise ValueError(f"act must be one of {list(ACTIVATIONS)}, got {act!r}")
+    return activation_resolver(act)
 
 
 def check_positive_int(name: str, value, minimum: int = 1) -> int:
@@ -93,7 +90,7 @@ class PairMLP(nn.Module):
     so this removes the widest matmul of the layer and the concatenated tensor.
     """
 
-    def __init__(self, channels: int, edge_in: int, act: Callable[[Tensor], Tensor]):
+    def __init__(self, channels: int, edge_in: int, act: nn.Module):
         super().__init__()
         self.channels = channels
         self.edge_in = edge_in

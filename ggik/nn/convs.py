@@ -5,14 +5,7 @@ from __future__ import annotations
 from torch import Tensor, nn
 from torch_geometric.nn import GATConv, GCNConv, SAGEConv
 
-from ._utils import (
-    check_bool,
-    check_choice,
-    check_edge_attr,
-    check_float,
-    check_positive_int,
-    resolve_act,
-)
+from ._utils import check_bool, check_choice, check_edge_attr, check_float, check_positive_int
 from .registry import GNNLayer, register_layer
 
 __all__ = ["SAGELayer", "GATLayer", "GCNLayer"]
@@ -45,13 +38,8 @@ class _ConvBlock(GNNLayer):
         ffn_ratio: float,
     ):
         super().__init__()
-        self.channels = check_positive_int("channels", channels)
-        self.edge_channels = check_positive_int("edge_channels", edge_channels, minimum=0)
-        self.act = act
-        self.norm = check_bool("norm", norm)
-        self.dropout = check_float("dropout", dropout, 0.0, 1.0, high_open=True)
+        self.init_common(channels, edge_channels, act, norm, dropout)
         self.ffn_ratio = check_float("ffn_ratio", ffn_ratio, 0.0, 64.0)
-        self._act = resolve_act(act)
         F = channels
         self.norm1 = nn.LayerNorm(F) if norm else None
         hidden = round(self.ffn_ratio * F)
@@ -80,7 +68,7 @@ class _ConvBlock(GNNLayer):
         h = h + drop(self._conv(x, edge_index, edge_attr), self.dropout, self.training)
         if self.ffn1 is not None:
             x = self.norm2(h) if self.norm2 is not None else h
-            h = h + drop(self.ffn2(self._act(self.ffn1(x))), self.dropout, self.training)
+            h = h + drop(self.ffn2(self.act(self.ffn1(x))), self.dropout, self.training)
         return h, pos
 
     def __repr__(self) -> str:

@@ -12,8 +12,6 @@ from ._utils import (
     check_choice,
     check_edge_attr,
     check_float,
-    check_positive_int,
-    resolve_act,
     segment_mean,
     segment_sum,
 )
@@ -92,28 +90,22 @@ class EGNNLayer(MessagePassing, GNNLayer):
         update_pos: bool = True,
         update_h: bool = True,
     ):
-        check_choice("msg_agg", msg_agg, ("sum", "mean"))
-        super().__init__(aggr=msg_agg, node_dim=0)
-        self.channels = check_positive_int("channels", channels)
-        self.edge_channels = check_positive_int("edge_channels", edge_channels, minimum=0)
-        self.act = act
-        self.norm = check_bool("norm", norm)
-        self.dropout = check_float("dropout", dropout, 0.0, 1.0, high_open=True)
+        super().__init__(aggr=None, node_dim=0)  # aggregate() reduces both outputs itself
+        self.init_common(channels, edge_channels, act, norm, dropout)
         self.coords_agg = check_choice("coords_agg", coords_agg, ("mean", "sum"))
-        self.msg_agg = msg_agg
+        self.msg_agg = check_choice("msg_agg", msg_agg, ("sum", "mean"))
         self.tanh = check_bool("tanh", tanh)
         self.normalize = check_bool("normalize", normalize)
         self.coord_init_gain = check_float("coord_init_gain", coord_init_gain, 0.0, 1e3)
         self.residual = check_bool("residual", residual)
         self.update_pos = check_bool("update_pos", update_pos)
         self.update_h = check_bool("update_h", update_h)
-        self._act = resolve_act(act)
         if not (update_pos or update_h):
             raise ValueError("EGNNLayer with update_pos=False and update_h=False does nothing")
 
         F = channels
         self.layer_norm = nn.LayerNorm(F) if norm else None
-        self.edge_mlp = PairMLP(F, 1 + edge_channels, self._act)  # phi_e over [d^2, a_ij]
+        self.edge_mlp = PairMLP(F, 1 + edge_channels, self.act)  # phi_e over [d^2, a_ij]
         if update_pos:
             self.coord_lin = nn.Linear(F, F)
             self.coord_out = nn.Linear(F, 1, bias=False)
@@ -160,7 +152,7 @@ class EGNNLayer(MessagePassing, GNNLayer):
             m = nn.functional.dropout(m, self.dropout, self.training)
         trans = None
         if self.update_pos:
-            w = self.coord_out(self._act(self.coord_lin(m)))
+            w = self.coord_out(self.act(self.coord_lin(m)))
             if self.tanh:
                 w = torch.tanh(w)
             if self.normalize:
@@ -184,7 +176,7 @@ class EGNNLayer(MessagePassing, GNNLayer):
     def update(self, inputs, h: Tensor, x: Tensor, pos: Tensor) -> tuple[Tensor, Tensor]:
         m_i, dpos = inputs
         if self.update_h:
-            out = self.node_lin2(self._act(self.node_lin1(torch.cat([x, m_i], dim=-1))))
+            out = self.node_lin2(self.act(self.node_lin1(torch.cat([x, m_i], dim=-1))))
             h = h + out if self.residual else out
         if dpos is not None:
             pos = pos + dpos

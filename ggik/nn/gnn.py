@@ -8,7 +8,7 @@ import torch
 from torch import Tensor, nn
 
 from ._utils import check_bool, check_positive_int
-from .registry import GNNLayer, _layer_class, build_layer
+from .registry import GNNLayer, build_layer, layer_class
 
 __all__ = ["GNN"]
 
@@ -69,7 +69,7 @@ class GNN(nn.Module):
         layer_options: Mapping | None = None,
     ):
         super().__init__()
-        layer_cls = _layer_class(arch)
+        layer_cls = layer_class(arch)
         self.arch = arch
         self.in_channels = check_positive_int("in_channels", in_channels)
         self.hidden_channels = check_positive_int("hidden_channels", hidden_channels)

@@ -6,17 +6,7 @@ import torch
 from torch import Tensor, nn
 from torch_geometric.nn import MessagePassing
 
-from ._utils import (
-    PairMLP,
-    check_bool,
-    check_choice,
-    check_edge_attr,
-    check_float,
-    check_positive_int,
-    resolve_act,
-    segment_mean,
-    segment_sum,
-)
+from ._utils import PairMLP, check_bool, check_choice, check_edge_attr, segment_mean, segment_sum
 from .registry import GNNLayer, register_layer
 
 __all__ = ["MPNNLayer"]
@@ -73,21 +63,15 @@ class MPNNLayer(MessagePassing, GNNLayer):
         relative_pos: bool = True,
         residual: bool = True,
     ):
-        check_choice("aggr", aggr, ("sum", "mean", "max"))
-        super().__init__(aggr=aggr, node_dim=0)
-        self.channels = check_positive_int("channels", channels)
-        self.edge_channels = check_positive_int("edge_channels", edge_channels, minimum=0)
-        self.act = act
-        self.norm = check_bool("norm", norm)
-        self.dropout = check_float("dropout", dropout, 0.0, 1.0, high_open=True)
-        self.aggr_name = aggr
+        # sum and mean are reduced in aggregate(); max uses MessagePassing's aggregation module
+        super().__init__(aggr=check_choice("aggr", aggr, ("sum", "mean", "max")), node_dim=0)
+        self.init_common(channels, edge_channels, act, norm, dropout)
         self.relative_pos = check_bool("relative_pos", relative_pos)
         self.residual = check_bool("residual", residual)
-        self._act = resolve_act(act)
 
         F = channels
         self.layer_norm = nn.LayerNorm(F) if norm else None
-        self.edge_mlp = PairMLP(F, edge_channels + (3 if relative_pos else 0), self._act)
+        self.edge_mlp = PairMLP(F, edge_channels + (3 if relative_pos else 0), self.act)
         self.node_lin1 = nn.Linear(2 * F, F)
         self.node_lin2 = nn.Linear(F, F)
         self.reset_parameters()
@@ -112,7 +96,7 @@ class MPNNLayer(MessagePassing, GNNLayer):
         x = self.layer_norm(h) if self.layer_norm is not None else h
         part_src, part_dst = self.edge_mlp.node_parts(x)
         m_i = self.propagate(edge_index, part=(part_src, part_dst), pos=pos, edge_attr=edge_attr)
-        out = self.node_lin2(self._act(self.node_lin1(torch.cat([x, m_i], dim=-1))))
+        out = self.node_lin2(self.act(self.node_lin1(torch.cat([x, m_i], dim=-1))))
         return (h + out if self.residual else out), pos
 
     def message(self, part_i: Tensor, part_j: Tensor, pos_i: Tensor, pos_j: Tensor, edge_attr):
@@ -126,14 +110,14 @@ class MPNNLayer(MessagePassing, GNNLayer):
         return m
 
     def aggregate(self, inputs: Tensor, index: Tensor, ptr=None, dim_size=None) -> Tensor:
-        if self.aggr_name == "sum":
+        if self.aggr == "sum":
             return segment_sum(inputs, index, dim_size)
-        if self.aggr_name == "mean":
+        if self.aggr == "mean":
             return segment_mean(inputs, index, dim_size)
         return self.aggr_module(inputs, index, ptr=ptr, dim_size=dim_size, dim=0)
 
     def __repr__(self) -> str:
         return (
             f"{self.__class__.__name__}({self.channels}, edge_channels={self.edge_channels}, "
-            f"aggr={self.aggr_name!r}, relative_pos={self.relative_pos})"
+            f"aggr={self.aggr!r}, relative_pos={self.relative_pos})"
         )

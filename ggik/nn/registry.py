@@ -8,7 +8,9 @@ from typing import ClassVar
 
 from torch import Tensor, nn
 
-__all__ = ["GNNLayer", "LAYERS", "register_layer", "build_layer", "layer_options"]
+from ._utils import check_bool, check_float, check_positive_int, resolve_act
+
+__all__ = ["GNNLayer", "LAYERS", "register_layer", "build_layer", "layer_class", "layer_options"]
 
 
 class GNNLayer(nn.Module):
@@ -29,8 +31,10 @@ class GNNLayer(nn.Module):
       normalises over a batch: a graph's output never depends on its batch mates).
 
     Constructors take ``(channels, edge_channels=0, *, <options>)``; every option has a
-    default, is stored under its own name, and a bad value raises :class:`ValueError`.
-    Subclasses implement ``reset_parameters`` and a ``__repr__`` showing their sizes.
+    default, is stored under its own name, and a bad value raises :class:`ValueError`. The
+    options all layers share (``act``, ``norm``, ``dropout``) are checked and stored by
+    :meth:`init_common`. Subclasses implement ``reset_parameters`` and a ``__repr__`` showing
+    their sizes.
     """
 
     #: registry name, set by :func:`register_layer`
@@ -39,6 +43,19 @@ class GNNLayer(nn.Module):
     equivariant: ClassVar[bool] = False
     #: ``edge_attr`` enters the messages
     supports_edge_attr: ClassVar[bool] = False
+
+    def init_common(
+        self, channels: int, edge_channels: int, act: str, norm: bool, dropout: float
+    ) -> None:
+        """Check and store what every layer has: ``channels`` (F >= 1), ``edge_channels``
+        (>= 0), ``act`` (a name in :data:`ggik.nn._utils.ACTIVATIONS`; stored as the
+        activation module, from PyG's ``activation_resolver``), ``norm`` (LayerNorm on or off)
+        and ``dropout`` (a probability in [0, 1))."""
+        self.channels = check_positive_int("channels", channels)
+        self.edge_channels = check_positive_int("edge_channels", edge_channels, minimum=0)
+        self.act = resolve_act(act)
+        self.norm = check_bool("norm", norm)
+        self.dropout = check_float("dropout", dropout, 0.0, 1.0, high_open=True)
 
     def reset_parameters(self) -> None:  # pragma: no cover - every subclass overrides
         raise NotImplementedError
@@ -82,7 +99,9 @@ def register_layer(name: str) -> Callable[[type[GNNLayer]], type[GNNLayer]]:
     return decorator
 
 
-def _layer_class(name: str) -> type[GNNLayer]:
+def layer_class(name: str) -> type[GNNLayer]:
+    """The layer class registered as ``name`` (a ValueError listing the registered names for
+    an unknown one)."""
     try:
         return LAYERS[name]
     except (KeyError, TypeError):
@@ -92,7 +111,7 @@ def _layer_class(name: str) -> type[GNNLayer]:
 def layer_options(name: str) -> dict[str, object]:
     """The keyword options of layer ``name`` with their defaults (everything after
     ``channels`` and ``edge_channels``)."""
-    sig = inspect.signature(_layer_class(name).__init__)
+    sig = inspect.signature(layer_class(name).__init__)
     return {
         p.name: p.default
         for p in sig.parameters.values()
@@ -106,7 +125,7 @@ def build_layer(name: str, channels: int, edge_channels: int = 0, **options) -> 
     Raises :class:`ValueError` for an unknown name or an option the layer does not have (the
     message lists the valid ones); option values are checked by the layer itself.
     """
-    cls = _layer_class(name)
+    cls = layer_class(name)
     valid = layer_options(name)
     unknown = sorted(set(options) - set(valid))
     if unknown:
