@@ -486,6 +486,53 @@ def test_single_data_and_batch_indexing(robots64):
     assert single.num_nodes == N
 
 
+def test_pyg_batch_bookkeeping_is_what_from_data_list_writes(robots64):
+    """ggik writes PyG's private Batch fields itself (ggik.graph._pyg); if a PyG release renames
+    or reshapes them, this fails and says where to look."""
+    from ggik.graph import _pyg
+
+    def fail(what):
+        pytest.fail(f"PyG's Batch bookkeeping changed ({what}): update ggik/graph/_pyg.py")
+
+    panda, ur10 = robots64["panda"], robots64["ur10"]
+    qp, qu = panda.sample(3), ur10.sample(2)
+    ours = {
+        "one robot": full_graph(panda, qp),
+        "two robots": concat_batches([full_graph(panda, qp), full_graph(ur10, qu)]),
+    }
+    singles = {
+        "one robot": [full_graph(panda, qp[i]) for i in range(3)],
+        "two robots": [full_graph(panda, qp[i]) for i in range(3)]
+        + [full_graph(ur10, qu[i]) for i in range(2)],
+    }
+    for case, batch in ours.items():
+        ref = Batch.from_data_list(singles[case])
+        for name in ("_num_graphs", "_slice_dict", "_inc_dict"):
+            if not hasattr(ref, name):
+                fail(f"from_data_list no longer sets {name}")
+        if getattr(ref._store, "_num_nodes", None) is None:
+            fail("from_data_list no longer sets _store._num_nodes")
+        if not (_pyg.has_layout(ref) and _pyg.has_layout(batch)):
+            fail("has_layout")
+        if batch.num_graphs != ref.num_graphs:
+            fail(f"num_graphs {batch.num_graphs} != {ref.num_graphs}")
+        if _pyg.num_nodes_list(batch) != _pyg.num_nodes_list(ref):
+            fail("the node counts per graph")
+        for table in (_pyg.slice_dict, _pyg.inc_dict):
+            mine, theirs = table(batch), table(ref)
+            if set(mine) != set(theirs):
+                fail(f"{table.__name__} keys {sorted(mine)} != {sorted(theirs)}")
+            for key, value in theirs.items():
+                if (value is None) != (mine[key] is None) or (
+                    value is not None and not torch.equal(mine[key], value)
+                ):
+                    fail(f"{table.__name__}[{key!r}]: {mine[key]} != {value}")
+        # and what PyG derives from them: single graphs, index selection
+        for i, single in enumerate(singles[case]):
+            _assert_graph_equal(batch.get_example(i), single)
+        _assert_graph_equal(batch.index_select([2, 0])[1], singles[case][0])
+
+
 def test_problem_graphs_equal_separate_calls(robots64):
     robot = robots64["kuka"]
     q = robot.sample(5)

@@ -2,10 +2,10 @@
 
 A batch of B graphs of one robot is assembled directly: an edge-index template plus per-graph
 node offsets, and the bookkeeping PyG's ``Batch.from_data_list`` would have produced
-(``batch``, ``ptr``, slice and increment tables), so ``batch[i]``, ``to_data_list()`` and
-``num_graphs`` behave as usual. The index tensors of the most recent batch sizes are cached per
-robot and shared between batches (treat ``edge_index``, ``batch``, ``ptr`` and ``h`` as
-read-only).
+(``batch``, ``ptr``, slice and increment tables, written by :mod:`ggik.graph._pyg`), so
+``batch[i]``, ``to_data_list()`` and ``num_graphs`` behave as usual. The index tensors of the
+most recent batch sizes are cached per robot and shared between batches (treat
+``edge_index``, ``batch``, ``ptr`` and ``h`` as read-only).
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ import torch
 from torch_geometric.data import Batch, Data
 
 from ..robots import Robot
+from . import _pyg
 from .structure import GraphStructure, _assemble_points, _points, structure
 
 __all__ = [
@@ -225,16 +226,8 @@ def _graphs(
     batch.num_nodes = B * N
     batch.batch = layout.batch
     batch.ptr = layout.ptr
-    _set_bookkeeping(batch, B, layout.slice_dict, layout.inc_dict, layout.num_nodes_list)
+    _pyg.set_layout(batch, B, layout.slice_dict, layout.inc_dict, layout.num_nodes_list)
     return batch
-
-
-def _set_bookkeeping(batch, num_graphs, slice_dict, inc_dict, num_nodes_list) -> None:
-    # What Batch.from_data_list stores so that get_example / to_data_list can separate graphs.
-    batch._num_graphs = num_graphs
-    batch._slice_dict = dict(slice_dict)
-    batch._inc_dict = dict(inc_dict)
-    batch._store._num_nodes = list(num_nodes_list)
 
 
 def _distances(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
@@ -390,18 +383,19 @@ def concat_batches(batches: list[Batch | Data]) -> Batch:
     parts = []
     for i, b in enumerate(batches):
         if isinstance(b, Batch):
-            if not hasattr(b, "_slice_dict"):
+            if not _pyg.has_layout(b):
                 raise ValueError(f"batches[{i}] has no slice table (not built by ggik or PyG)")
             parts.append(b)
         elif isinstance(b, Data):
             parts.append(Batch.from_data_list([b]))
         else:
             raise ValueError(f"batches[{i}] is a {type(b).__name__}, not a Batch or Data")
-    keys = set(parts[0]._slice_dict)
-    for i, b in enumerate(parts[1:], 1):
-        if set(b._slice_dict) != keys:
+    slices = [_pyg.slice_dict(b) for b in parts]
+    keys = set(slices[0])
+    for i, fields in enumerate(slices[1:], 1):
+        if set(fields) != keys:
             raise ValueError(
-                f"batches[{i}] has fields {sorted(b._slice_dict)}, batches[0] has {sorted(keys)}"
+                f"batches[{i}] has fields {sorted(fields)}, batches[0] has {sorted(keys)}"
             )
     if len(parts) == 1:
         return parts[0]
@@ -413,7 +407,8 @@ def concat_batches(batches: list[Batch | Data]) -> Batch:
 
     out = Batch(_base_cls=Data)
     slice_dict, inc_dict = {}, {}
-    for key in parts[0]._slice_dict:
+    increments = [_pyg.inc_dict(b) for b in parts]
+    for key in slices[0]:
         values = [b[key] for b in parts]
         if key == "edge_index":
             values = [v + off if off else v for v, off in zip(values, node_offsets, strict=True)]
@@ -422,14 +417,14 @@ def concat_batches(batches: list[Batch | Data]) -> Batch:
             out[key] = torch.cat(values, dim=cat_dim or 0)
         else:
             out[key] = [x for v in values for x in v]
-        slices = [parts[0]._slice_dict[key]]
-        total = parts[0]._slice_dict[key][-1]
-        for b in parts[1:]:
-            s = b._slice_dict[key]
-            slices.append(s[1:] + total)
+        pieces = [slices[0][key]]
+        total = slices[0][key][-1]
+        for fields in slices[1:]:
+            s = fields[key]
+            pieces.append(s[1:] + total)
             total = total + s[-1]
-        slice_dict[key] = torch.cat(slices)
-        incs = [b._inc_dict[key] for b in parts]
+        slice_dict[key] = torch.cat(pieces)
+        incs = [fields[key] for fields in increments]
         if any(x is None for x in incs):
             inc_dict[key] = None
         else:
@@ -442,6 +437,6 @@ def concat_batches(batches: list[Batch | Data]) -> Batch:
         b.ptr[1:] + off for b, off in zip(parts[1:], node_offsets[1:], strict=True)
     ]
     out.ptr = torch.cat(ptrs)
-    num_nodes_list = [n for b in parts for n in b._store._num_nodes]
-    _set_bookkeeping(out, sum(graph_counts), slice_dict, inc_dict, num_nodes_list)
+    num_nodes_list = [n for b in parts for n in _pyg.num_nodes_list(b)]
+    _pyg.set_layout(out, sum(graph_counts), slice_dict, inc_dict, num_nodes_list)
     return out
