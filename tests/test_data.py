@@ -41,6 +41,51 @@ def _same_batch(a, b):
 # -- seeds and splits ---------------------------------------------------------------------------
 
 
+def test_every_uniform_draw_is_robot_sample(robots):
+    """The stream, the problem sets, the validation's chance level and random restarts all draw
+    through Robot.sample (ggik.robots.sample_uniform): the same seed, the same numbers."""
+    from ggik.data.problems import make_generator, sample_problems
+    from ggik.metrics import pose_errors
+    from ggik.robots import sample_uniform
+    from ggik.solve import random_restart_ik
+    from ggik.training import GGIK
+
+    def gen(seed):
+        return torch.Generator().manual_seed(seed)
+
+    panda, ur10 = robots
+    q = panda.sample(5, gen(1))
+    assert q.dtype == torch.float32
+    assert torch.equal(q, sample_uniform(panda.lower, panda.upper, 5, gen(1)))
+    assert bool(panda.within_limits(q).all())
+    q64 = panda.sample(6, gen(1), dtype=torch.float64)
+    assert q64.dtype == torch.float64
+    assert torch.equal(
+        q64.float(), sample_uniform(panda.lower.double(), panda.upper.double(), 6, gen(1)).float()
+    )
+
+    stream = ProblemStream(robots, batch_size=5, steps_per_epoch=4, seed=3)
+    g = make_generator(3, 0, 2)
+    counts = stream.counts(2)
+    expected = [r.sample(n, g, dtype=torch.float32) for r, n in zip(robots, counts, strict=True)]
+    for got, want in zip(stream.problems(2), expected, strict=True):
+        assert torch.equal(got, want)
+
+    q_set, T_set = sample_problems(ur10, 4, gen(2))
+    assert torch.equal(q_set, ur10.sample(4, gen(2), dtype=torch.float64))
+    torch.testing.assert_close(T_set, ur10.fk(q_set), rtol=0, atol=0)
+
+    T = ur10.fk(q_set)
+    rand_pos, _ = GGIK.random_errors(ur10, T, 3, gen(4))
+    q_rand = ur10.sample(12, gen(4), dtype=torch.float64).view(4, 3, 6)
+    assert torch.equal(rand_pos, pose_errors(ur10.fk(q_rand), T[:, None])[0])
+
+    starts = random_restart_ik(ur10, T, 3, generator=gen(5), max_iters=0).q
+    drawn = ur10.sample(12, gen(5), dtype=torch.float64).view(4, 3, 6)
+    for b in range(4):  # refine with 0 steps keeps the starts; the solution sorts them
+        assert sorted(map(tuple, starts[b].tolist())) == sorted(map(tuple, drawn[b].tolist()))
+
+
 def test_derive_seed_is_stable_and_separates_keys():
     assert derive_seed(0, "a", 3) == derive_seed(0, "a", 3)
     seeds = {derive_seed(0, 1, i) for i in range(100)}

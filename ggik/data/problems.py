@@ -40,10 +40,7 @@ def sample_problems(
     Returns:
         q (n, dof) and T_goal = FK(q) (n, 4, 4) in the robot's base frame, both ``dtype``.
     """
-    lower = robot.lower.to(dtype=dtype, device="cpu")
-    upper = robot.upper.to(dtype=dtype, device="cpu")
-    u = torch.rand(n, robot.dof, generator=generator, dtype=dtype)
-    q = lower + u * (upper - lower)
+    q = robot.sample(n, generator, dtype=dtype)
     return q, robot.fk(q)
 
 

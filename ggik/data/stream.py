@@ -85,9 +85,7 @@ class ProblemStream(IterableDataset):
         generator = self._generator(index)
         qs = []
         for robot, n in zip(self.robots, self.counts(index, generator), strict=True):
-            lower, upper = robot.lower.float().cpu(), robot.upper.float().cpu()
-            u = torch.rand(n, robot.dof, generator=generator)
-            qs.append(lower + u * (upper - lower))
+            qs.append(robot.sample(n, generator, dtype=torch.float32))
         return qs
 
     def batch(self, index: int):

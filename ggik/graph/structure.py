@@ -11,7 +11,7 @@ import weakref
 
 import torch
 
-from ..robots import Robot
+from ..robots import Robot, sample_uniform
 
 __all__ = ["GraphStructure", "structure", "BASE", "JOINT", "END_EFFECTOR"]
 
@@ -89,17 +89,13 @@ class GraphStructure:
         slot = torch.maximum(slot, slot.T)
         self.edge_to_und = slot[src, tgt]
 
-        # float64 masters where the robot keeps them (exact whatever its dtype)
-        limits = getattr(robot, "limits64", None)
-        if limits is None:
-            limits = torch.stack([robot.lower, robot.upper])
-        self.lower = limits[0].detach().to("cpu", f64).clone()
-        self.upper = limits[1].detach().to("cpu", f64).clone()
+        # the robot's float64 masters: exact whatever its dtype
+        self.lower = robot.limits64[0].detach().to("cpu", f64).clone()
+        self.upper = robot.limits64[1].detach().to("cpu", f64).clone()
 
         # --- constant distances, detected numerically on random configurations -------------
         gen = torch.Generator().manual_seed(_DETECT_SEED)
-        u = torch.rand(_DETECT_SAMPLES, n, generator=gen, dtype=f64)
-        q = self.lower + u * (self.upper - self.lower)
+        q = sample_uniform(self.lower, self.upper, _DETECT_SAMPLES, gen)
         P = _points(robot, q, self)  # (S, N, 3)
         d = (P[:, self.und_src] - P[:, self.und_dst]).norm(dim=-1)  # (S, E/2)
         d_max, d_min = d.max(0).values, d.min(0).values

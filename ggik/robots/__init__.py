@@ -6,10 +6,17 @@ import os
 from importlib import resources
 from pathlib import Path
 
-from .robot import Robot
+from .robot import Robot, sample_uniform
 from .urdf_chain import RobotError, read_chain
 
-__all__ = ["Robot", "RobotError", "load_robot", "list_robots", "builtin_urdf_path"]
+__all__ = [
+    "Robot",
+    "RobotError",
+    "load_robot",
+    "list_robots",
+    "builtin_urdf_path",
+    "sample_uniform",
+]
 
 # Built-in robots: name -> (base_link, ee_link) of the shipped kinematics-only URDF.
 _BUILTIN = {

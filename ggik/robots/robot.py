@@ -11,7 +11,32 @@ from torch import nn
 
 from .urdf_chain import Chain
 
-__all__ = ["Robot"]
+__all__ = ["Robot", "sample_uniform"]
+
+
+def sample_uniform(
+    lower: torch.Tensor,
+    upper: torch.Tensor,
+    n: int,
+    generator: torch.Generator | None = None,
+    dtype: torch.dtype | None = None,
+) -> torch.Tensor:
+    """(n, dof) configurations uniform in the box [``lower``, ``upper``] (each (dof,)).
+
+    Draws u ~ U[0, 1) of shape (n, dof) from ``generator`` on the generator's device (without
+    one: torch's default generator of the limits' device), in ``dtype`` (default: the limits'),
+    and returns ``lower + u * (upper - lower)`` computed there, in ``dtype``. Every uniform
+    configuration in ggik comes from here (:meth:`Robot.sample`, the training stream, the
+    problem sets, the chance level of validation, random restarts, constant-edge detection),
+    so equal seeds give equal numbers whichever of them asks; draws of several shapes are
+    the same numbers as one (n, dof) draw reshaped.
+    """
+    dtype = dtype if dtype is not None else lower.dtype
+    device = generator.device if generator is not None else lower.device
+    u = torch.rand(n, lower.shape[-1], generator=generator, dtype=dtype, device=device)
+    lower = lower.to(device=device, dtype=dtype)
+    upper = upper.to(device=device, dtype=dtype)
+    return lower + u * (upper - lower)
 
 
 def _frame_with_z(z: np.ndarray, x_hints: tuple[np.ndarray, ...]) -> np.ndarray:
@@ -357,18 +382,23 @@ class Robot(nn.Module):
         """Map poses (..., 4, 4) from ``base_link`` to F0: ``inv(T_base_F0) @ T_base_x``."""
         return self._const(T_base_x.dtype, T_base_x.device).T_F0_base @ T_base_x
 
-    def sample(self, n: int, generator: torch.Generator | None = None) -> torch.Tensor:
+    def sample(
+        self,
+        n: int,
+        generator: torch.Generator | None = None,
+        *,
+        dtype: torch.dtype | None = None,
+    ) -> torch.Tensor:
         """(n, dof) configurations drawn uniformly within the joint limits.
 
-        Uses ``generator`` (on its own device) when given, so equal seeds give equal samples;
-        the result has the robot's dtype and device.
+        Uses ``generator`` (drawing on its own device) when given, so equal seeds give equal
+        samples (see :func:`sample_uniform`); the result is on the robot's device, in
+        ``dtype`` (default: the robot's), from the limits ``lower``/``upper`` in that dtype.
         """
         if isinstance(n, bool) or not isinstance(n, int) or n < 0:
             raise ValueError(f"n must be a non-negative int, got {n!r}")
-        device = generator.device if generator is not None else self.lower.device
-        u = torch.rand(n, self.dof, generator=generator, dtype=self.lower.dtype, device=device)
-        u = u.to(self.lower.device)
-        return torch.addcmul(self.lower, u, self.upper - self.lower)
+        q = sample_uniform(self.lower, self.upper, n, generator, dtype)
+        return q.to(self.lower.device)
 
     def within_limits(self, q: torch.Tensor, tol: float = 1e-9) -> torch.Tensor:
         """(..., dof) -> (...) bool: every joint inside its limits (with a small tolerance)."""

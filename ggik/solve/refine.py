@@ -321,9 +321,9 @@ def random_restart_ik(
     device = robot.lower.device
     T_goal = T_goal.to(device)
     B = T_goal.shape[0]
-    u = torch.rand(B, num_samples, robot.dof, generator=generator, dtype=torch.float64)
-    lower, upper = robot.lower.to(u), robot.upper.to(u)
-    q0 = (lower + u * (upper - lower)).to(device)
+    # drawn on the CPU (torch's default generator without one), whatever the robot's device
+    cpu = generator if generator is not None else torch.default_generator
+    q0 = robot.sample(B * num_samples, cpu, dtype=torch.float64).view(B, num_samples, robot.dof)
     res = refine(robot, q0, T_goal, max_iters=max_iters, pos_tol=pos_tol, rot_tol=rot_tol)
     T_ee = robot.fk(res.q)
     sol = sort_solutions(

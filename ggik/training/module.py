@@ -454,10 +454,8 @@ class GGIK(pl.LightningModule):
     def random_errors(robot, T_goal: torch.Tensor, num_samples: int, generator):
         """Chance level: pose errors (B, S) of S configurations uniform within the limits."""
         B = T_goal.shape[0]
-        lower = robot.lower.to("cpu", torch.float64)
-        upper = robot.upper.to("cpu", torch.float64)
-        u = torch.rand(B, num_samples, robot.dof, generator=generator, dtype=torch.float64)
-        q = (lower + u * (upper - lower)).to(T_goal.device)
+        q = robot.sample(B * num_samples, generator, dtype=torch.float64)
+        q = q.view(B, num_samples, robot.dof).to(T_goal.device)
         return pose_errors(robot.fk(q), T_goal.to(torch.float64)[:, None])
 
     def _eval_step(self, batch, batch_idx: int, prefix: str) -> None:
