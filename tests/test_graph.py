@@ -599,7 +599,7 @@ def test_bad_inputs(robots64):
     T = panda.fk(q)
     scaled = T.clone()
     scaled[1, :3, :3] *= 1.01
-    with pytest.raises(ValueError, match=r"not a rigid transform \(matrix at index \(1,\)\)"):
+    with pytest.raises(ValueError, match=r"T_goal\[1\] is not a rigid transform"):
         partial_graph(panda, scaled)
     reflected = T.clone()
     reflected[2, :3, 0] *= -1  # orthonormal, det -1

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import math
 import os
 import subprocess
@@ -257,6 +258,34 @@ def test_bad_goals_raise_goal_error(panda, goals):
         solver.solve(panda, goals, num_samples=4, k=5)
     with pytest.raises(TypeError, match="IKSolver needs"):
         IKSolver(nn.Linear(2, 2))
+
+
+@pytest.mark.parametrize("dtype", [torch.float64, torch.float32])
+def test_one_goal_check_with_one_tolerance_everywhere(panda, goals, dtype):
+    """Graphs, joint recovery, the solver and refinement share ggik.graph.check_pose: the same
+    verdict and error for the same goal, with RIGID_TOL whatever the dtype."""
+    from ggik.graph import RIGID_TOL, check_pose, joints_from_points, partial_graph, points
+    from ggik.solve import refine
+
+    solver = IKSolver(OracleCVAE([panda]))
+    robot = copy.deepcopy(panda).to(dtype)
+    q = robot.sample(3, torch.Generator().manual_seed(1))
+    T = robot.fk(q.double()).to(dtype)
+    users = {
+        "check_pose": lambda T: check_pose(T),
+        "partial_graph": lambda T: partial_graph(robot, T),
+        "joints_from_points": lambda T: joints_from_points(robot, points(robot, q), T),
+        "solve": lambda T: solver.solve(panda, T, num_samples=2),
+        "refine": lambda T: refine(panda, q, T, max_iters=1),
+    }
+    slightly, clearly = T.clone(), T.clone()
+    slightly[1, 0, 1] += RIGID_TOL / 4  # within the tolerance (e.g. a goal typed with 5 digits)
+    clearly[1, 0, 1] += RIGID_TOL * 4
+    for name, use in users.items():
+        use(slightly)  # accepted by every user, float64 included
+        with pytest.raises(GoalError, match=r"^T_goal\[1\] is not a rigid transform") as err:
+            use(clearly)
+        assert f"tolerance {RIGID_TOL:g}" in str(err.value), name
 
 
 def test_checkpoint_errors_are_clear(tmp_path):

@@ -7,6 +7,7 @@ keeps only what is known without solving IK. See :func:`structure` for the layou
 
 from __future__ import annotations
 
+from ..robots.poses import RIGID_TOL, GoalError
 from .build import (
     check_pose,
     concat_batches,
@@ -28,6 +29,8 @@ __all__ = [
     "concat_batches",
     "joints_from_points",
     "check_pose",
+    "GoalError",
+    "RIGID_TOL",
     "BASE",
     "JOINT",
     "END_EFFECTOR",

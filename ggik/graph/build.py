@@ -14,6 +14,7 @@ import torch
 from torch_geometric.data import Batch, Data
 
 from ..robots import Robot
+from ..robots.poses import GoalError, check_pose
 from . import _pyg
 from .structure import GraphStructure, _assemble_points, _points, structure
 
@@ -33,69 +34,10 @@ _EDGE_KEYS = ("edge_index", "edge_attr", "known_edge")
 _GRAPH_KEYS = ("T_goal", "robot_name")
 GRAPH_KEYS = _NODE_KEYS + _EDGE_KEYS + _GRAPH_KEYS
 
-# Rigidity tolerance of goal poses, by dtype (rotation orthonormality, det and bottom row).
-_RIGID_TOL = {torch.float64: 1e-8}
-_RIGID_TOL_DEFAULT = 1e-4
 _MAX_LAYOUTS = 2  # cached batch layouts per robot structure
 
 
 # -- validation -----------------------------------------------------------------------------
-
-
-def check_pose(T: torch.Tensor, name: str = "T_goal") -> torch.Tensor:
-    """Validate homogeneous transforms at an API boundary.
-
-    Args:
-        T: (..., 4, 4) floating tensor.
-        name: how the argument is called in error messages.
-    Returns:
-        ``T`` unchanged.
-    Raises:
-        ValueError: wrong type or shape, NaN/inf entries, or a matrix that is not a rigid
-            transform (rotation not orthonormal or det != 1, bottom row not [0, 0, 0, 1]),
-            within 1e-8 for float64 and 1e-4 otherwise. The message names the first bad
-            matrix and the size of the deviation.
-    """
-    if not isinstance(T, torch.Tensor):
-        raise ValueError(f"{name} must be a torch.Tensor of shape (..., 4, 4), got {type(T)}")
-    if T.ndim < 2 or tuple(T.shape[-2:]) != (4, 4):
-        raise ValueError(f"{name} must have shape (..., 4, 4), got {tuple(T.shape)}")
-    if not T.is_floating_point():
-        raise ValueError(f"{name} must be a floating-point tensor, got {T.dtype}")
-    if T.numel() == 0:
-        return T
-    flat = T.detach().reshape(-1, 4, 4)
-    finite = torch.isfinite(flat).flatten(1).all(1)
-    if not bool(finite.all()):
-        i = int((~finite).nonzero()[0])
-        raise ValueError(f"{name} contains NaN or inf (matrix {_where(T, i)})")
-    tol = _RIGID_TOL.get(T.dtype, _RIGID_TOL_DEFAULT)
-    R = flat[:, :3, :3]
-    eye = torch.eye(3, dtype=T.dtype, device=T.device)
-    ortho = (R.transpose(1, 2) @ R - eye).abs().flatten(1).amax(1)
-    det = (torch.linalg.det(R) - 1).abs()
-    bottom_ref = torch.tensor([0.0, 0.0, 0.0, 1.0], dtype=T.dtype, device=T.device)
-    bottom = (flat[:, 3] - bottom_ref).abs().amax(1)
-    bad = (ortho > tol) | (det > tol) | (bottom > tol)
-    if bool(bad.any()):
-        i = int(bad.nonzero()[0])
-        raise ValueError(
-            f"{name} is not a rigid transform (matrix {_where(T, i)}): |RᵀR - I| = "
-            f"{float(ortho[i]):.2e}, |det R - 1| = {float(det[i]):.2e}, bottom row off by "
-            f"{float(bottom[i]):.2e} (tolerance {tol:g} for {T.dtype})"
-        )
-    return T
-
-
-def _where(T: torch.Tensor, flat_index: int) -> str:
-    lead = T.shape[:-2]
-    if not lead:
-        return "(the only one)"
-    idx = []
-    for size in reversed(lead):
-        idx.append(flat_index % size)
-        flat_index //= size
-    return "at index " + str(tuple(reversed(idx)))
 
 
 def _check_q(robot: Robot, q) -> torch.Tensor:
@@ -332,11 +274,11 @@ def partial_graph(robot: Robot, T_goal: torch.Tensor, *, validate: bool = True) 
     if validate or not isinstance(T_goal, torch.Tensor):
         check_pose(T_goal)
         if T_goal.ndim not in (2, 3):
-            raise ValueError(
+            raise GoalError(
                 f"T_goal must have shape (4, 4) or (B, 4, 4), got {tuple(T_goal.shape)}"
             )
         if T_goal.ndim == 3 and T_goal.shape[0] == 0:
-            raise ValueError("T_goal holds no pose (batch size 0)")
+            raise GoalError("T_goal holds no pose (batch size 0)")
     single = T_goal.ndim == 2
     Tb = T_goal.unsqueeze(0) if single else T_goal
     struct = structure(robot)

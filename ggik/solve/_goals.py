@@ -5,16 +5,9 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-__all__ = ["GoalError", "check_goals", "check_rigid", "as_goal_tensor", "pose_from_xyz_quat"]
+from ..robots.poses import GoalError, check_pose
 
-
-class GoalError(ValueError):
-    """A goal pose the solver cannot use (the message says why)."""
-
-
-# A rotation read from float32 data is orthonormal to ~1e-6; anything off by more than this is
-# a wrong input (a scaled or sheared matrix, a transposed layout), not rounding.
-_RIGID_TOL = 1e-4
+__all__ = ["GoalError", "check_goals", "as_goal_tensor", "pose_from_xyz_quat"]
 
 
 def check_goals(T_goal, dtype: torch.dtype | None = None) -> tuple[torch.Tensor, bool]:
@@ -28,16 +21,14 @@ def check_goals(T_goal, dtype: torch.dtype | None = None) -> tuple[torch.Tensor,
         (T_goal (B, 4, 4), single) where ``single`` says the input was one (4, 4) pose.
     Raises:
         GoalError: wrong shape, NaN/inf entries, a rotation block that is not a rotation, or a
-            bottom row other than [0, 0, 0, 1].
+            bottom row other than [0, 0, 0, 1] (:func:`ggik.robots.poses.check_pose`).
     """
     T_goal = as_goal_tensor(T_goal, dtype)
     single = T_goal.ndim == 2
     if T_goal.ndim not in (2, 3) or T_goal.shape[-2:] != (4, 4):
         raise GoalError(f"T_goal must have shape (4, 4) or (B, 4, 4), got {tuple(T_goal.shape)}")
-    if single:
-        T_goal = T_goal.unsqueeze(0)
-    check_rigid(T_goal)
-    return T_goal, single
+    check_pose(T_goal)
+    return (T_goal.unsqueeze(0) if single else T_goal), single
 
 
 def as_goal_tensor(T_goal, dtype: torch.dtype | None = None) -> torch.Tensor:
@@ -55,34 +46,6 @@ def as_goal_tensor(T_goal, dtype: torch.dtype | None = None) -> torch.Tensor:
     if dtype is not None:
         T_goal = T_goal.to(dtype)
     return T_goal
-
-
-def check_rigid(T_goal: torch.Tensor) -> None:
-    """Raise :class:`GoalError` unless every (4, 4) pose of ``T_goal`` (..., 4, 4) is a finite
-    rigid transform (a rotation block and a bottom row [0, 0, 0, 1]). A host sync."""
-    if T_goal.ndim < 2 or T_goal.shape[-2:] != (4, 4):
-        raise GoalError(f"T_goal must have shape (..., 4, 4), got {tuple(T_goal.shape)}")
-    T64 = T_goal.detach().to(torch.float64).reshape(-1, 4, 4)
-    if T64.shape[0] == 0:
-        return
-    finite = torch.isfinite(T64).flatten(1).all(1)
-    if not bool(finite.all()):
-        bad = torch.nonzero(~finite).flatten()[:5].tolist()
-        raise GoalError(f"T_goal contains NaN or inf (goal indices {bad})")
-    R = T64[:, :3, :3]
-    eye = torch.eye(3, dtype=torch.float64, device=R.device)
-    ortho = (R.transpose(-1, -2) @ R - eye).abs().flatten(1).amax(1)
-    det = torch.linalg.det(R)
-    bottom = torch.tensor([0.0, 0.0, 0.0, 1.0], dtype=torch.float64, device=R.device)
-    bottom_err = (T64[:, 3] - bottom).abs().amax(1)
-    bad = (ortho > _RIGID_TOL) | (det < 0) | (bottom_err > _RIGID_TOL)
-    if bool(bad.any()):
-        i = int(torch.nonzero(bad)[0])
-        raise GoalError(
-            f"T_goal[{i}] is not a rigid transform: |RᵀR − I| = {float(ortho[i]):.2e}, "
-            f"det R = {float(det[i]):.4f}, bottom row {T64[i, 3].tolist()} "
-            "(expected a rotation block and a bottom row [0, 0, 0, 1])"
-        )
 
 
 def pose_from_xyz_quat(pose) -> torch.Tensor:

@@ -28,7 +28,8 @@ from dataclasses import dataclass
 import torch
 
 from ..metrics import pose_errors
-from ._goals import GoalError, as_goal_tensor, check_goals, check_rigid
+from ..robots.poses import check_pose
+from ._goals import GoalError, as_goal_tensor, check_goals
 from .solution import REFINED_TOL, IKSolution, sort_solutions
 
 __all__ = [
@@ -255,7 +256,7 @@ def refine(
     T_goal = as_goal_tensor(T_goal).to(device=q.device)
     if T_goal.ndim < 2 or T_goal.shape[-2:] != (4, 4):
         raise GoalError(f"T_goal must have shape (4, 4) or (..., 4, 4), got {tuple(T_goal.shape)}")
-    check_rigid(T_goal)
+    check_pose(T_goal)
     T_goal = _broadcast_goals(q, T_goal)
     shape = q.shape[:-1]
     q64 = q.detach().reshape(-1, robot.dof).to(torch.float64)
