@@ -41,9 +41,9 @@ from torch.utils.flop_counter import FlopCounterMode
 
 import ggik
 from ggik._numerics import tune_malloc
-from ggik.graph import joints_from_points, partial_graph, problem_graphs
-from ggik.metrics import pose_errors
+from ggik.graph import partial_graph, problem_graphs
 from ggik.models import CVAE, PAPER_CONFIG
+from ggik.models.inference import sample_joints, score_joints
 
 SIZES = {
     "default": {},
@@ -121,13 +121,9 @@ def bench(size: str, robot, steps: int, seed: int) -> dict:
     goals = robot.fk(robot.sample(100, generator=gen))
     one, hundred = partial_graph(robot, goals[:1]), partial_graph(robot, goals)
 
-    def end_to_end(T_goal):
-        p = partial_graph(robot, T_goal)
-        pos = model.sample(p, 32, generator=gen)  # (32, B N, 3)
-        B = T_goal.size(0)
-        pos = pos.view(32, B, -1, 3).transpose(0, 1)  # (B, 32, N, 3)
-        q = joints_from_points(robot, pos, T_goal[:, None], validate=False)
-        return pose_errors(robot.fk(q), T_goal[:, None])
+    def end_to_end(T_goal):  # what IKSolver.solve runs before sorting
+        q = sample_joints(model, robot, partial_graph(robot, T_goal), T_goal, 32, gen)
+        return score_joints(robot, q, T_goal)
 
     with torch.inference_mode():
         one_s, one_cpu_s = median_time(

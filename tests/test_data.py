@@ -43,7 +43,7 @@ def _same_batch(a, b):
 
 def test_every_uniform_draw_is_robot_sample(robots):
     """The stream, the problem sets, the validation's chance level and random restarts all draw
-    through Robot.sample (ggik.robots.sample_uniform): the same seed, the same numbers."""
+    with ggik.robots.sample_uniform, as Robot.sample does: the same seed, the same numbers."""
     from ggik.data.problems import make_generator, sample_problems
     from ggik.metrics import pose_errors
     from ggik.robots import sample_uniform

@@ -366,6 +366,42 @@ def test_real_model_batch_equals_single(tiny_ckpt, panda, goals):
     torch.testing.assert_close(chunked.q, batched.q)
 
 
+def test_validation_solver_and_evaluation_share_one_pipeline(tiny_ckpt, panda, goals):
+    """samples -> joints -> FK -> errors is ggik.models.inference: the solver's errors are those
+    of its samples, training validation measures the same samples (recovered in float64) and
+    the evaluation reports the solver's errors without recomputing them."""
+    from ggik.data.problems import make_generator
+    from ggik.evaluate import evaluate_robot
+    from ggik.graph import partial_graph
+    from ggik.models.inference import sample_joints, score_joints
+    from ggik.training import GGIK
+
+    model = GGIK.load_from_checkpoint(tiny_ckpt)
+    solver = IKSolver(model)
+    partial = partial_graph(panda, goals.float())
+
+    def gen():
+        return torch.Generator().manual_seed(3)
+
+    sol = solver.solve(panda, goals, num_samples=6, generator=gen())
+    q = sample_joints(model.cvae, panda, partial, goals, 6, gen(), dtype=torch.float32)
+    T_ee, pos, rot = score_joints(panda, q, goals)
+    assert q.shape == (3, 6, 7) and T_ee.shape == (3, 6, 4, 4) and pos.dtype == torch.float64
+    for b in range(3):  # the same samples, sorted best first by the solver
+        assert torch.equal(sol.position_error[b].sort().values, pos[b].sort().values)
+        assert torch.equal(sol.rotation_error[b].sort().values, rot[b].sort().values)
+    val_pos, val_rot = model.sample_errors(panda, partial, goals, 6, gen())
+    torch.testing.assert_close(val_pos, pos, rtol=0, atol=2e-3)  # float64 vs float32 recovery
+    torch.testing.assert_close(val_rot, rot, rtol=0, atol=2e-2)
+    assert not torch.equal(val_pos, pos)
+
+    result = evaluate_robot(solver, panda, goals, num_samples=6, refine=False, seed=5)
+    gen5 = make_generator(5, "evaluate-sample", "panda")
+    expected = solver.solve(panda, goals, num_samples=6, generator=gen5)
+    assert torch.equal(result.errors["pos_mm"], expected.position_error * 1000.0)
+    assert torch.equal(result.errors["q"], expected.q)
+
+
 def test_real_model_on_an_unseen_urdf_robot(tiny_ckpt, erd_robots):
     # the UR5 of example-robot-data (never trained on; it needs the extra r_n anchor)
     robot = ggik.load_robot(

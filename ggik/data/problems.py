@@ -7,7 +7,7 @@ from collections.abc import Sequence
 import numpy as np
 import torch
 
-from ..robots import Robot
+from ..robots import Robot, sample_uniform
 
 __all__ = ["derive_seed", "make_generator", "sample_problems", "build_graphs", "split_counts"]
 
@@ -40,7 +40,7 @@ def sample_problems(
     Returns:
         q (n, dof) and T_goal = FK(q) (n, 4, 4) in the robot's base frame, both ``dtype``.
     """
-    q = robot.sample(n, generator, dtype=dtype)
+    q = sample_uniform(robot.lower, robot.upper, n, generator, dtype)  # on the generator's device
     return q, robot.fk(q)
 
 

@@ -7,7 +7,7 @@ from collections.abc import Sequence
 import torch
 from torch.utils.data import DataLoader, IterableDataset, get_worker_info
 
-from ..robots import Robot
+from ..robots import Robot, sample_uniform
 from .problems import build_graphs, make_generator, split_counts
 
 __all__ = ["ProblemStream", "StreamLoader", "MIXTURES"]
@@ -85,7 +85,8 @@ class ProblemStream(IterableDataset):
         generator = self._generator(index)
         qs = []
         for robot, n in zip(self.robots, self.counts(index, generator), strict=True):
-            qs.append(robot.sample(n, generator, dtype=torch.float32))
+            # on the CPU (the generator's device) whatever device the robot is on
+            qs.append(sample_uniform(robot.lower, robot.upper, n, generator, torch.float32))
         return qs
 
     def batch(self, index: int):

@@ -30,7 +30,6 @@ from ..metrics import (
     RAD_TO_DEG,
     greedy_distinct,
     is_success,
-    pose_errors,
     wrapped_distances,
 )
 from ..solve.refine import refine as refine_configurations
@@ -156,7 +155,7 @@ def evaluate_robot(
 
     Args:
         solver: an :class:`ggik.IKSolver`.
-        T_goal: (P, 4, 4) goals in the base frame.
+        T_goal: (P, 4, 4) goals in the base frame (evaluated in float64).
         refine: also refine every sample and report the 1 mm / 0.1° figures.
         seed: sampling seed (the same generator state starts every pass of
             ``goals_per_pass`` goals; with the model's common random numbers a goal's samples
@@ -166,23 +165,25 @@ def evaluate_robot(
     from ..data.problems import make_generator
 
     device = solver.device
-    robot_d = solver._robot_on_device(robot)
+    T_goal = T_goal.to(torch.float64)
     P = T_goal.shape[0]
-    qs, elapsed = [], 0.0
+    sols, elapsed = [], 0.0
     for lo in range(0, P, goals_per_pass):
         chunk = T_goal[lo : lo + goals_per_pass]
         gen = make_generator(seed, "evaluate-sample", robot.name, device=device)
         start = time.perf_counter()
-        sol = solver.solve(robot_d, chunk, num_samples=num_samples, generator=gen)
+        sols.append(solver.solve(robot, chunk, num_samples=num_samples, generator=gen))
         if device.type == "cuda":
             torch.cuda.synchronize(device)
         elapsed += time.perf_counter() - start
-        qs.append(sol.q.double())
         if progress is not None:
             progress(lo + chunk.shape[0])
-    q = torch.cat(qs)  # (P, S, dof), sorted best first per problem
-    T64 = T_goal.to(device=device, dtype=torch.float64)
-    pos, rot = pose_errors(robot_d.fk(q), T64.unsqueeze(1))
+    # the solver's float64 results, sorted best first per problem: (P, S, dof) and (P, S)
+    q = torch.cat([sol.q for sol in sols])
+    pos = torch.cat([sol.position_error for sol in sols])
+    rot = torch.cat([sol.rotation_error for sol in sols])
+    within_limits = torch.cat([sol.within_limits for sol in sols])
+    T64 = T_goal.to(device)
     ok = is_success(pos, rot, *RAW_TOL)
     result = RobotResult(
         robot=robot.name,
@@ -192,7 +193,7 @@ def evaluate_robot(
         rot_deg=_stats_dict(rot, RAD_TO_DEG),
         success_raw=float(ok.any(-1).double().mean()),
         sample_success_raw=float(ok.double().mean()),
-        within_limits=float(robot_d.within_limits(q, tol=1e-6).double().mean()),
+        within_limits=float(within_limits.double().mean()),
         mean_pairwise_rad_raw=_nanmean(mean_pairwise_distance(q)),
         distinct_raw=float(count_distinct(q, ok, distinct_threshold_rad).double().mean()),
         time_per_goal_s=elapsed / P,
@@ -201,7 +202,7 @@ def evaluate_robot(
     )
     if refine:
         start = time.perf_counter()
-        res = refine_configurations(robot_d, q, T64)
+        res = refine_configurations(robot, q, T64)
         if device.type == "cuda":
             torch.cuda.synchronize(device)
         result.refine_time_per_goal_s = (time.perf_counter() - start) / P

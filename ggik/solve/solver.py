@@ -2,14 +2,11 @@
 
 from __future__ import annotations
 
-import copy
-import weakref
 from importlib import resources
 from pathlib import Path
 
 import torch
 
-from ..metrics import pose_errors
 from ..robots import Robot, load_robot
 from ..training.checkpoint import CheckpointError
 from ._goals import check_goals
@@ -67,9 +64,7 @@ class IKSolver:
             )
         self.model = model
         self.cvae = cvae
-        # Robots moved to the model's device, one copy per user robot (never mutate theirs).
-        self._moved: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-        self._by_name: dict[str, Robot] = {}
+        self._by_name: dict[str, Robot] = {}  # robots given by name or path, loaded once
 
     def __repr__(self) -> str:
         return f"IKSolver(model={type(self.cvae).__name__}, device={self.device})"
@@ -117,7 +112,9 @@ class IKSolver:
         p = next(self.cvae.parameters(), None)
         return p.dtype if p is not None else torch.float32
 
-    def _robot_on_device(self, robot) -> Robot:
+    def _robot(self, robot) -> Robot:
+        """A Robot as given, or the one a built-in name or URDF path names (loaded once). It
+        is not moved: FK, graphs and joint recovery follow the device of their inputs."""
         if isinstance(robot, str | Path):
             key = str(robot)
             if key not in self._by_name:
@@ -126,14 +123,7 @@ class IKSolver:
         if not isinstance(robot, Robot):
             raise TypeError(f"robot must be a ggik.Robot, a built-in name or a URDF path, got "
                             f"{type(robot).__name__}")  # fmt: skip
-        device = self.device
-        if robot.lower.device == device:
-            return robot
-        moved = self._moved.get(robot)
-        if moved is None or moved.lower.device != device:
-            moved = copy.deepcopy(robot).to(device)
-            self._moved[robot] = moved
-        return moved
+        return robot
 
     @torch.no_grad()
     def sample_configurations(
@@ -144,10 +134,11 @@ class IKSolver:
         generator: torch.Generator | None = None,
         max_graphs_per_pass: int = 4096,
     ) -> torch.Tensor:
-        """Raw samples, unsorted: partial graphs → CVAE samples → joint angles.
+        """Raw samples, unsorted: partial graphs → CVAE samples → joint angles
+        (:func:`ggik.models.inference.sample_joints`).
 
         Args:
-            robot: a robot on the model's device.
+            robot: a robot.
             T_goal: (B, 4, 4) validated base-frame goals on the model's device.
             max_graphs_per_pass: goals are cut into chunks of at most this many
                 goals × samples graphs per model pass, to bound memory. With a ``generator``
@@ -156,29 +147,22 @@ class IKSolver:
         Returns:
             q (B, L, dof) in the model's dtype.
         """
-        from ..graph import joints_from_points, partial_graph, structure
+        from ..graph import partial_graph
+        from ..models.inference import sample_joints
 
         B = T_goal.shape[0]
         L = num_samples
         if B == 0:
             return torch.empty(0, L, robot.dof, dtype=self.dtype, device=self.device)
-        N = structure(robot).num_nodes
         goals_per_pass = max(1, max_graphs_per_pass // L)
         state = generator.get_state() if generator is not None else None
         qs = []
-        was_training = self.cvae.training
-        self.cvae.eval()
-        try:
-            for start in range(0, B, goals_per_pass):
-                T_chunk = T_goal[start : start + goals_per_pass]
-                if generator is not None:
-                    generator.set_state(state)
-                partial = partial_graph(robot, T_chunk, validate=False)
-                pos = self.cvae.sample(partial, L, generator=generator)  # (L, Bc * N, 3)
-                pos = pos.reshape(L, T_chunk.shape[0], N, 3).transpose(0, 1)
-                qs.append(joints_from_points(robot, pos, T_chunk.unsqueeze(1), validate=False))
-        finally:
-            self.cvae.train(was_training)
+        for start in range(0, B, goals_per_pass):
+            T_chunk = T_goal[start : start + goals_per_pass]
+            if generator is not None:
+                generator.set_state(state)
+            partial = partial_graph(robot, T_chunk, validate=False)
+            qs.append(sample_joints(self.cvae, robot, partial, T_chunk, L, generator, self.dtype))
         return torch.cat(qs, 0)
 
     @torch.no_grad()
@@ -240,9 +224,11 @@ class IKSolver:
                 f"generator is on {generator.device}, but the model runs on {self.device}: "
                 f"use torch.Generator(device={str(self.device)!r})"
             )
+        from ..models.inference import score_joints  # PyG: imported on first use
+
         T_goal, single = check_goals(T_goal)
         out_dtype = torch.float64 if T_goal.dtype == torch.float64 else torch.float32
-        robot = self._robot_on_device(robot)
+        robot = self._robot(robot)
         T_model = T_goal.to(device=self.device, dtype=self.dtype)
         q = self.sample_configurations(
             robot, T_model, num_samples, generator, max_graphs_per_pass=max_graphs_per_pass
@@ -255,8 +241,7 @@ class IKSolver:
         q64 = torch.where(torch.isfinite(q64), q64, mid)
         if refine:
             q64 = _refine(robot, q64, T64, max_iters=max_refine_iters).q
-        T_ee = robot.fk(q64)
-        position_error, rotation_error = pose_errors(T_ee, T64.unsqueeze(1))
+        T_ee, position_error, rotation_error = score_joints(robot, q64, T64)
         sol = sort_solutions(
             q64,
             T_ee,

@@ -12,7 +12,9 @@ import lightning.pytorch as pl
 import torch
 
 from ..data.problems import make_generator
-from ..metrics import M_TO_MM, RAD_TO_DEG, is_success, pose_errors
+from ..metrics import M_TO_MM, RAD_TO_DEG, is_success
+from ..models.inference import points_to_joints, posterior_mean_points, sample_joints, score_joints
+from ..robots import sample_uniform
 from .checkpoint import (
     CHECKPOINT_FORMAT,
     CheckpointError,
@@ -407,7 +409,8 @@ class GGIK(pl.LightningModule):
 
     @torch.no_grad()
     def sample_errors(self, robot, partial, T_goal: torch.Tensor, num_samples: int, generator):
-        """Pose errors of sampled solutions for B goals of one robot.
+        """Pose errors of sampled solutions for B goals of one robot
+        (:mod:`ggik.models.inference`: sampled points, joints recovered in float64, FK).
 
         Args:
             robot: the Robot of every goal.
@@ -417,17 +420,11 @@ class GGIK(pl.LightningModule):
         Returns:
             position errors (B, S) metres and rotation errors (B, S) radians, float64.
         """
-        from ..graph import joints_from_points
-
-        B = T_goal.shape[0]
-        # decode in float32 even under mixed precision: millimetres matter here
-        with torch.autocast(device_type=self.device.type, enabled=False):
-            pos = self.cvae.sample(partial, num_samples, generator=generator)  # (S, B*N, 3)
-        pos = pos.reshape(num_samples, B, -1, 3).transpose(0, 1).double()  # (B, S, N, 3)
-        T_goal = T_goal.to(device=pos.device, dtype=torch.float64)
-        robot = robot.to(pos.device)
-        q = joints_from_points(robot, pos, T_goal[:, None])  # (B, S, dof)
-        return pose_errors(robot.fk(q), T_goal[:, None])
+        q = sample_joints(
+            self.cvae, robot, partial, T_goal, num_samples, generator, dtype=torch.float64
+        )
+        _, position_error, rotation_error = score_joints(robot, q, T_goal)
+        return position_error, rotation_error
 
     @torch.no_grad()
     def posterior_errors(self, robot, full, partial, T_goal: torch.Tensor):
@@ -438,25 +435,20 @@ class GGIK(pl.LightningModule):
         Returns:
             position errors (B,) metres and rotation errors (B,) radians, float64.
         """
-        from ..graph import joints_from_points
-
-        B = T_goal.shape[0]
-        with torch.autocast(device_type=self.device.type, enabled=False):
-            mu, _ = self.cvae.posterior(full)
-            pos = self.cvae.decode(mu, partial)
-        pos = pos.reshape(B, -1, 3).double()
-        T_goal = T_goal.to(device=pos.device, dtype=torch.float64)
-        robot = robot.to(pos.device)
-        q = joints_from_points(robot, pos, T_goal)  # (B, dof)
-        return pose_errors(robot.fk(q), T_goal)
+        pos = posterior_mean_points(self.cvae, full, partial)
+        q = points_to_joints(robot, pos, T_goal, dtype=torch.float64)
+        _, position_error, rotation_error = score_joints(robot, q, T_goal)
+        return position_error, rotation_error
 
     @staticmethod
     def random_errors(robot, T_goal: torch.Tensor, num_samples: int, generator):
-        """Chance level: pose errors (B, S) of S configurations uniform within the limits."""
+        """Chance level: pose errors (B, S) of S configurations uniform within the limits
+        (drawn in float64 on the generator's device)."""
         B = T_goal.shape[0]
-        q = robot.sample(B * num_samples, generator, dtype=torch.float64)
+        q = sample_uniform(robot.lower, robot.upper, B * num_samples, generator, torch.float64)
         q = q.view(B, num_samples, robot.dof).to(T_goal.device)
-        return pose_errors(robot.fk(q), T_goal.to(torch.float64)[:, None])
+        _, position_error, rotation_error = score_joints(robot, q, T_goal)
+        return position_error, rotation_error
 
     def _eval_step(self, batch, batch_idx: int, prefix: str) -> None:
         full, partial = batch["full"], batch["partial"]
