@@ -1,12 +1,13 @@
 """Speed of the EGNN CVAE at the default and the paper size, beside the original implementation.
 
-    python benchmarks/model.py [--sizes default paper w64 w32] [--steps 5] [--threads N] [--seed 0]
+    python benchmarks/model.py [--sizes default paper w128 w64] [--steps 5] [--threads N] [--seed 0]
 
-Sizes: "default" is ``CVAE()`` (3 layers of width 128), "paper" ``CVAE(**PAPER_CONFIG)`` (5 x 128);
-"w64" and "w32" are the default at width 64 (the default before 2026-12-13) and 32 (the width of
-the CPU training default, conf/model/default.yaml, whose exact training step with its pose term
-benchmarks/train_throughput.py times). Per size, on Panda (7 joints, N = 18 nodes, E = 306 edges
-per graph):
+Sizes: "default" is ``CVAE()``, the CPU training model (3 layers of width 32, free bits,
+pinned anchors and the pose term; its training step here includes the pose term), "paper"
+``CVAE(**PAPER_CONFIG)`` (5 x 128, the paper's objective); "w128" and "w64" are 3 layers of
+width 128 and 64 with the paper's objective, w128 being the size the speed targets below are
+about (benchmarks/train_throughput.py times the exact training step of the configs). Per size,
+on Panda (7 joints, N = 18 nodes, E = 306 edges per graph):
 
 * training step: forward + loss + backward + AdamW (fused, as the training configs use it) on a
   batch of 128 problems (graphs built once, outside the timing);
@@ -22,8 +23,9 @@ per graph):
   threads x wall time, and much less when other processes share the cores.
 
 Times are medians of repeated runs in this process. The original implementation's figures are
-DESIGN.md section 12's (same kind of 2-core CPU, 2 threads, the same malloc settings), for the
-paper size ("orig. paper" column). On a shared CPU compare the rows of one run.
+those of docs/design.md, "Reference figures" (same kind of 2-core CPU, 2 threads, the same
+malloc settings), for the paper size ("orig. paper" column). On a shared CPU compare the rows
+of one run.
 """
 
 from __future__ import annotations
@@ -45,13 +47,15 @@ from ggik.graph import partial_graph, problem_graphs
 from ggik.models import CVAE, PAPER_CONFIG
 from ggik.models.inference import sample_joints, score_joints
 
+# the paper's objective at other widths: no free bits, a decoder that moves every node, no pose
+PLAIN = {"free_bits": 0.0, "fix_anchors": False, "pose_weight": 0.0}
 SIZES = {
     "default": {},
     "paper": PAPER_CONFIG,
-    "w64": {"hidden_channels": 64},
-    "w32": {"hidden_channels": 32},
+    "w128": {"hidden_channels": 128, **PLAIN},
+    "w64": {"hidden_channels": 64, **PLAIN},
 }
-# DESIGN.md section 12: the original GGIK code, paper size, Panda, 2-core CPU, 2 threads
+# docs/design.md, reference figures: the original GGIK code, paper size, Panda, 2-core CPU
 ORIGINAL = {"train_s": 3.25, "one_goal_s": 0.057, "hundred_goals_s": 9.0}
 
 
@@ -90,7 +94,7 @@ def bench(size: str, robot, steps: int, seed: int) -> dict:
     optim = torch.optim.AdamW(model.parameters(), lr=3e-4, fused=True)  # as conf/optim trains
 
     def forward_backward():
-        out = model.loss(full, partial, generator=gen)
+        out = model.loss(full, partial, generator=gen, robots=robot)  # robots: the pose term
         optim.zero_grad(set_to_none=True)
         out["loss"].backward()
 
@@ -166,7 +170,7 @@ def main() -> None:
     if args.threads:
         torch.set_num_threads(args.threads)
     # glibc reads MALLOC_*_ at start-up only, so the settings come from the environment or
-    # from mallopt here; DESIGN.md section 12's figures were taken with them.
+    # from mallopt here; the original implementation's figures were taken with them.
     env = bool(os.environ.get("MALLOC_MMAP_THRESHOLD_") or os.environ.get("MALLOC_TRIM_THRESHOLD_"))
     malloc = "environment" if env else ("mallopt" if tune_malloc() else "glibc defaults")
 
@@ -225,21 +229,22 @@ def main() -> None:
         print(line)
     if "paper" in results:
         r = results["paper"]
-        print("# paper size vs the original (DESIGN.md section 12, same size, Panda; wall times):")
+        print("# paper size vs the original (docs/design.md, same size, Panda; wall times):")
         for label, ours, theirs in (
             ("training step, batch 128", r["train_s"], ORIGINAL["train_s"]),
             ("32 samples x 1 goal, e2e", r["one_e2e_s"], ORIGINAL["one_goal_s"]),
             ("32 samples x 100 goals, e2e", r["hundred_e2e_s"], ORIGINAL["hundred_goals_s"]),
         ):
             print(f"#   {label:<28} {theirs / ours:5.2f}x the original's speed")
-    if "default" in results:
-        met = results["default"]["one_s"] < 0.050
-        print(
-            f"# target: 32 samples for 1 goal < 50 ms at default size: {'met' if met else 'MISSED'}"
-        )
+    for size in ("default", "w128"):
+        if size in results:
+            met = results[size]["one_s"] < 0.050
+            print(
+                f"# target: 32 samples for 1 goal < 50 ms at {size}: {'met' if met else 'MISSED'}"
+            )
     for size, r in results.items():
         met = r["train_ratio"] >= 1 / 3
-        scope = "target" if size in ("default", "paper") else "no target, for comparison"
+        scope = "target" if size in ("w128", "paper") else "no target, for comparison"
         print(f"# {scope}: train rate >= peak / 3 at {size} size: {'met' if met else 'MISSED'}")
 
 

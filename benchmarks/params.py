@@ -1,4 +1,5 @@
-"""Parameter counts of the CVAE for the five layer types, default and paper sizes, side by side.
+"""Parameter counts of the CVAE for the five layer types at the default size (``CVAE()``,
+3 x 32), at 3 x 128 and at the paper size (5 x 128), side by side.
 
     python benchmarks/params.py
 
@@ -31,6 +32,7 @@ def main() -> None:
     d = CVAE()
     sizes = {
         f"default ({d.num_layers} x {d.hidden_channels})": {},
+        f"w128 ({d.num_layers} x 128)": {"hidden_channels": 128},
         "paper ({num_layers} x {hidden_channels})".format(**PAPER_CONFIG): dict(PAPER_CONFIG),
     }
     header = f"{'arch':<6} {'layer@64':>9} {'layer@128':>10}"

@@ -299,8 +299,7 @@ def train(cfg, callbacks: list | None = None) -> dict:
     except RobotError:
         raise
     except (ValueError, TypeError) as err:
-        message = str(err)
-        raise TrainError(message if message.startswith("data.") else f"data: {message}") from None
+        raise TrainError(_named("data", err)) from None
     from .nn import LAYERS
 
     arch = (plain.get("model") or {}).get("arch", "egnn")
@@ -326,7 +325,7 @@ def train(cfg, callbacks: list | None = None) -> dict:
     except (ValueError, KeyError) as err:
         if isinstance(err, TrainError):
             raise
-        raise TrainError(f"model: {err}") from None
+        raise TrainError(_named("model", err)) from None
 
     ckpt_path = cfg.get("ckpt_path")
     if ckpt_path and cfg.get("init_from"):
@@ -379,6 +378,13 @@ def train(cfg, callbacks: list | None = None) -> dict:
         _write_json(Path(cfg.paths.output_dir) / "summary.json", result)
         print(format_summary(result), flush=True)
     return result
+
+
+def _named(setting: str, err: Exception) -> str:
+    """The message of ``err``, starting with the setting it is about."""
+    message = str(err)
+    named = message.startswith((f"{setting}.", f"{setting}:"))
+    return message if named else f"{setting}: {message}"
 
 
 def _write_json(path: Path, data: dict) -> None:

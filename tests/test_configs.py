@@ -128,3 +128,116 @@ def test_launchers_compose(launcher, target):
     subdir = OmegaConf.to_container(cfg.hydra.sweep, resolve=False)["subdir"]
     assert subdir == "${hydra.job.num}-${model.arch}"
     assert cfg.hydra.job.chdir is False
+
+
+# -- one source of defaults: the constructors' signatures, stated again by the group files -------
+
+
+def _group_file(group: str, option: str) -> dict:
+    """What a group option composes to (its defaults list resolved), as plain values."""
+    cfg = _compose(f"{group}={option}")
+    return OmegaConf.to_container(cfg[group], resolve=True)
+
+
+# CVAE arguments no group file sets: fixed by the graph format (node_channels, edge_channels)
+# and a numerical floor (min_scale); the arch group sets arch and layer_options.
+NOT_IN_MODEL_FILES = {"node_channels", "edge_channels", "min_scale", "arch", "layer_options"}
+
+
+def test_model_default_file_is_cvae_signature():
+    from ggik._options import signature_defaults
+    from ggik.models import CVAE
+
+    signature = signature_defaults(CVAE)
+    stated = _group_file("model", "default")
+    assert set(stated) | NOT_IN_MODEL_FILES == set(signature), "a CVAE option the YAML lacks"
+    for key in set(stated) - {"arch", "layer_options"}:
+        assert stated[key] == signature[key], f"conf/model/default.yaml {key}"
+    egnn = OmegaConf.to_container(OmegaConf.load(CONF / "arch" / "egnn.yaml"))
+    assert egnn == {"arch": signature["arch"], "layer_options": signature["layer_options"]}
+    # the whole default run builds CVAE() exactly
+    module_config = _built_model_config()
+    assert module_config == CVAE().config
+
+
+def _built_model_config(*overrides):
+    from ggik.training import GGIK
+
+    plain = OmegaConf.to_container(_compose(*overrides), resolve=True)
+    return GGIK(model=plain["model"]).hparams.model
+
+
+def test_paper_and_tiny_models_start_from_the_default():
+    from ggik.models import CVAE, PAPER_CONFIG
+
+    for option in ("paper", "tiny"):
+        text = OmegaConf.load(CONF / "model" / f"{option}.yaml")
+        assert list(text.defaults) == ["default"], option  # inherits, does not repeat
+    assert _built_model_config("model=paper") == CVAE(**PAPER_CONFIG).config
+    paper_file = OmegaConf.to_container(OmegaConf.load(CONF / "model" / "paper.yaml"))
+    assert {k: v for k, v in paper_file.items() if k != "defaults"} == PAPER_CONFIG
+    tiny = _built_model_config("model=tiny")
+    assert (tiny["hidden_channels"], tiny["num_layers"], tiny["pose_weight"]) == (8, 1, 0.0)
+    default = CVAE().config
+    for key in ("mixture", "recon_sigma", "start", "decoder_passes", "squared_distances"):
+        assert tiny[key] == default[key], key  # what tiny does not set comes from the default
+
+
+def test_data_default_file_is_the_datamodule_signature():
+    from ggik._options import signature_defaults
+    from ggik.data import GGIKDataModule
+
+    signature = signature_defaults(GGIKDataModule)
+    stated = _group_file("data", "default")
+    assert set(stated) == set(signature)
+    for key, value in stated.items():
+        want = list(signature[key]) if key == "robots" else signature[key]
+        assert value == want, f"conf/data/default.yaml {key}"
+
+
+def test_optim_val_and_top_level_defaults_are_the_modules():
+    from ggik._options import signature_defaults
+    from ggik.training import GGIK
+    from ggik.training.module import DEFAULT_OPTIM, ValidationSettings
+
+    assert _group_file("optim", "adamw_cosine") == DEFAULT_OPTIM
+    cfg = OmegaConf.to_container(_compose(), resolve=True)
+    assert cfg["val"] == signature_defaults(ValidationSettings)
+    module = signature_defaults(GGIK)
+    for key in ("seed", "max_consecutive_bad_steps"):
+        assert cfg[key] == module[key], key
+    # what GGIK() fills in without a config is what the default config composes
+    bare = GGIK(model={})
+    assert bare.hparams.optim == DEFAULT_OPTIM and bare.hparams.val == cfg["val"]
+
+
+def test_checkpoints_are_completed_from_recorded_values_never_from_defaults():
+    from ggik._options import signature_defaults
+    from ggik.models import CVAE
+    from ggik.training.checkpoint import PREDATING_VALUES, complete_model_config
+
+    # every CVAE option has a recorded value, so a new default cannot reach an old checkpoint
+    assert set(PREDATING_VALUES) == set(signature_defaults(CVAE))
+    assert complete_model_config({"hidden_channels": 32}) == {
+        **PREDATING_VALUES,
+        "hidden_channels": 32,
+    }
+    moved = {k for k, v in signature_defaults(CVAE).items() if PREDATING_VALUES[k] != v}
+    assert {"hidden_channels", "free_bits", "fix_anchors", "pose_weight"} <= moved
+
+
+def test_an_unknown_key_is_refused_one_way():
+    from ggik.data import GGIKDataModule
+    from ggik.nn import build_layer
+    from ggik.training import GGIK
+
+    cases = {
+        "model": lambda: GGIK(model={"widht": 3}),
+        "val": lambda: GGIK(model={}, val={"samples": 3}),
+        "optim": lambda: GGIK(model={}, optim={"sgd": {}}),
+        "data": lambda: GGIKDataModule.from_config({"bs": 3}),
+        "layer 'egnn'": lambda: build_layer("egnn", 8, aggr="max"),
+    }
+    for what, build in cases.items():
+        with pytest.raises(ValueError, match=rf"^{what}: unknown option\(s\) \['\w+'\]; known: \["):
+            build()

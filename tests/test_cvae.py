@@ -32,9 +32,14 @@ def _one_thread():
     torch.set_num_threads(threads)
 
 
+# The paper's objective, whose terms these tests compute by hand; the tests of the other
+# options (free bits, pinned anchors, the pose term) switch them on one by one.
+PLAIN = dict(free_bits=0.0, fix_anchors=False, pose_weight=0.0)
+
+
 def small_cvae(arch: str = "egnn", seed: int = 0, **options) -> CVAE:
     torch.manual_seed(seed)
-    kwargs = dict(hidden_channels=8, num_layers=2, latent_channels=3, num_components=4)
+    kwargs = dict(hidden_channels=8, num_layers=2, latent_channels=3, num_components=4, **PLAIN)
     kwargs.update(options)
     return CVAE(arch=arch, **kwargs).double()
 
@@ -296,7 +301,7 @@ def test_sample_runs_without_autograd_and_respects_the_default_rng():
 @pytest.mark.parametrize("arch", ARCHS)
 def test_robot_batch_loss_and_float32(arch):
     torch.manual_seed(0)
-    model = CVAE(arch=arch, hidden_channels=8, num_layers=2)
+    model = CVAE(arch=arch, hidden_channels=8, num_layers=2, **PLAIN)
     full, partial = robot_batch(torch.float32)
     out = model.loss(full, partial)
     assert all(torch.isfinite(v) for v in out.values())
@@ -324,16 +329,25 @@ def test_config_round_trip():
     assert "arch='gat'" in repr(model)
 
 
-def test_default_and_paper_sizes():
+def test_default_and_paper_models():
     default, paper = CVAE(), CVAE(**PAPER_CONFIG)
-    # DESIGN.md section 7's widths; the default has 3 layers instead of the paper's 5
-    assert (default.hidden_channels, default.num_layers) == (128, 3)
+    # the CPU training model: 3 x 32 with free bits, pinned anchors and the pose term
+    assert (default.hidden_channels, default.num_layers) == (32, 3)
+    assert (default.free_bits, default.fix_anchors, default.pose_weight) == (0.25, True, 10.0)
+    # the paper's: 5 x 128 and its plain ELBO
     assert (paper.hidden_channels, paper.num_layers) == (128, 5)
+    assert (paper.free_bits, paper.fix_anchors, paper.pose_weight) == (0.0, False, 0.0)
+    assert (paper.mixture, paper.recon_sigma, paper.start, paper.decoder_passes) == (
+        "node",
+        1.0,
+        "origin",
+        1,
+    )
     for model in (default, paper):
         assert (model.latent_channels, model.num_components) == (16, 16)
     n_default = sum(p.numel() for p in default.parameters())
     n_paper = sum(p.numel() for p in paper.parameters())
-    assert 1e5 < n_default < n_paper
+    assert 5e4 < n_default < 2e5 < 1e6 < n_paper
 
 
 def test_parameter_counts_match_across_archs():
@@ -345,7 +359,7 @@ def test_parameter_counts_match_across_archs():
 
 def test_a_few_steps_reduce_the_loss():
     torch.manual_seed(0)
-    model = CVAE(hidden_channels=16, num_layers=2, latent_channels=4, num_components=2)
+    model = CVAE(hidden_channels=16, num_layers=2, latent_channels=4, num_components=2, **PLAIN)
     full, partial, _, _ = toy(sizes=(9, 8, 9, 7), dtype=torch.float32)
     optim = torch.optim.AdamW(model.parameters(), lr=3e-3)
     losses = []
@@ -363,7 +377,7 @@ def test_a_few_steps_reduce_the_loss():
 def test_autocast_bfloat16(arch):
     # what Lightning's bf16-mixed precision does; densities stay in float32
     torch.manual_seed(0)
-    model = CVAE(arch=arch, hidden_channels=8, num_layers=2)
+    model = CVAE(arch=arch, hidden_channels=8, num_layers=2, **PLAIN)
     full, partial = robot_batch(torch.float32)
     with torch.autocast("cpu", dtype=torch.bfloat16):
         out = model.loss(full, partial, generator=gen())

@@ -317,7 +317,7 @@ def test_robot_specs(erd_robots):
 def test_robot_spec_errors():
     with pytest.raises(RobotError, match="unknown robot 'pandaa'.*kuka, lwa4d, lwa4p, panda, ur10"):
         load_robots(["pandaa"])
-    with pytest.raises(ValueError, match="unknown key"):
+    with pytest.raises(ValueError, match=r"robot entry .*: unknown option\(s\) \['tip'\]"):
         normalize_robot_specs([{"path": "panda", "tip": "x"}])
     with pytest.raises(ValueError, match="non-empty"):
         normalize_robot_specs([])
@@ -345,7 +345,7 @@ def test_datamodule_without_trainer(tmp_path):
     val = list(dm.val_dataloader())
     assert [b["full"].num_graphs for b in val] == [2, 1, 2, 1]
     assert dm.info()["robot_names"] == ["panda", "ur10"]
-    with pytest.raises(ValueError, match="unknown data option"):
+    with pytest.raises(ValueError, match=r"^data: unknown option\(s\) \['batchsize'\]"):
         GGIKDataModule.from_config({"robots": ["panda"], "batchsize": 3})
     assert isinstance(dm.val_dataloader(), DataLoader)
     assert ggik.load_robot("panda").dof == 7

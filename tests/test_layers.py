@@ -250,7 +250,7 @@ def test_bad_option_values_raise(name):
 
 @pytest.mark.parametrize("name", ARCHS)
 def test_unknown_option_raises(name):
-    with pytest.raises(ValueError, match=r"unknown option\(s\) \['bogus'\] for layer"):
+    with pytest.raises(ValueError, match=r"^layer '\w+': unknown option\(s\) \['bogus'\]; known: "):
         build_layer(name, F, EDGE, bogus=1)
     with pytest.raises(TypeError, match="bogus"):
         LAYERS[name](F, EDGE, bogus=1)

@@ -214,12 +214,37 @@ def test_fine_tune_may_change_the_objective_and_reads_older_checkpoints():
     saved = GGIK.load_from_checkpoint(PRETRAINED).hparams.model
     current = dict(saved, pose_weight=10.0, fix_anchors=True, free_bits=0.5)
     old = {k: v for k, v in saved.items() if k not in ("pose_weight", "fix_anchors")}
-    assert compare_model_configs(old, saved) == []  # a missing option is the CVAE default
+    assert compare_model_configs(old, saved) == []  # a missing option: what it trained with
     assert compare_model_configs(old, current, TUNABLE_OPTIONS) == []
     diffs = compare_model_configs(old, current)
     assert len(diffs) == 3 and any("pose_weight: 0.0 (checkpoint) vs 10.0" in d for d in diffs)
     wider = dict(current, hidden_channels=64, decoder_layers=4)
     assert len(compare_model_configs(old, wider, TUNABLE_OPTIONS)) == 2
+
+
+def test_the_shipped_checkpoint_loads_as_it_was_trained():
+    """It records the options it had (width 32, free bits 0.25) and predates the rest; those
+    come from PREDATING_VALUES, not from CVAE()'s defaults, which now differ."""
+    from ggik.graph import partial_graph
+    from ggik.models import CVAE
+
+    stored = torch.load(PRETRAINED, weights_only=True)["hyper_parameters"]["model"]
+    assert "fix_anchors" not in stored and "pose_weight" not in stored
+    model = GGIK.load_from_checkpoint(PRETRAINED)
+    trained = dict(stored, fix_anchors=False, decoder_layers=None, encoder_layers=None)
+    trained.update(pose_weight=0.0, mixture="node", recon_sigma=1.0, start="origin")
+    trained.update(decoder_passes=1, squared_distances=False)
+    assert model.cvae.config == trained
+    assert (trained["hidden_channels"], trained["free_bits"]) == (32, 0.25)
+
+    robot = ggik.load_robot("panda")
+    partial = partial_graph(robot, robot.fk(robot.sample(2, torch.Generator().manual_seed(0))))
+    with_defaults = CVAE(**stored).eval()  # what filling in CVAE()'s defaults would build
+    with_defaults.load_state_dict(model.cvae.state_dict())
+    model.eval()
+    ours = model.cvae.sample(partial, 4, torch.Generator().manual_seed(1))
+    theirs = with_defaults.sample(partial, 4, torch.Generator().manual_seed(1))
+    assert not torch.allclose(ours, theirs)  # pinned anchors would change its samples
 
 
 def test_fine_tune_the_shipped_model_with_the_default_objective(tmp_path):

@@ -1,4 +1,6 @@
-# CPU-sized CVAE (the arch group sets model.arch and model.layer_options).
+# The CPU training model: the keyword arguments of ggik.models.CVAE, at CVAE()'s defaults
+# (tests/test_configs.py checks that they agree; the arch group sets model.arch and
+# model.layer_options). model=paper and model=tiny start from this file.
 hidden_channels: 32
 num_layers: 3
 latent_channels: 16

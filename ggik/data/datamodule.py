@@ -8,24 +8,12 @@ from pathlib import Path
 import lightning.pytorch as pl
 from torch.utils.data import DataLoader, IterableDataset
 
+from .._options import call_with_options
 from .problem_set import ProblemSet
 from .specs import RobotSpec, load_robots, normalize_robot_specs
 from .stream import MIXTURES, ProblemStream, StreamLoader
 
-__all__ = ["GGIKDataModule", "DATA_OPTIONS"]
-
-DATA_OPTIONS = (
-    "robots",
-    "batch_size",
-    "steps_per_epoch",
-    "mixture",
-    "seed",
-    "val_per_robot",
-    "test_per_robot",
-    "val_batch_size",
-    "num_workers",
-    "cache_dir",
-)
+__all__ = ["GGIKDataModule"]
 
 
 class _Batches(IterableDataset):
@@ -47,6 +35,10 @@ class _Batches(IterableDataset):
 class GGIKDataModule(pl.LightningDataModule):
     """Training stream and fixed validation/test sets over a list of robots.
 
+    The defaults are the CPU training data of ``python -m ggik.train`` (``conf/data/default.yaml``
+    states the same values; a test checks that they agree): the UR10 alone, 1000 steps of 32
+    problems per epoch, 256 validation and 400 test problems per robot.
+
     Args:
         robots: built-in names, URDF paths, or mappings ``{path, base_link, ee_link}``.
         batch_size: training problems per step (per process under DDP).
@@ -63,12 +55,12 @@ class GGIKDataModule(pl.LightningDataModule):
 
     def __init__(
         self,
-        robots: RobotSpec | Sequence[RobotSpec] = ("kuka", "lwa4d", "lwa4p", "panda", "ur10"),
-        batch_size: int = 64,
-        steps_per_epoch: int = 250,
+        robots: RobotSpec | Sequence[RobotSpec] = ("ur10",),
+        batch_size: int = 32,
+        steps_per_epoch: int = 1000,
         mixture: str = "equal",
         seed: int = 0,
-        val_per_robot: int = 64,
+        val_per_robot: int = 256,
         test_per_robot: int = 400,
         val_batch_size: int = 64,
         num_workers: int = 0,
@@ -90,11 +82,9 @@ class GGIKDataModule(pl.LightningDataModule):
 
     @classmethod
     def from_config(cls, cfg: Mapping) -> GGIKDataModule:
-        """Build from a plain dict; unknown keys raise a ValueError naming them."""
-        unknown = sorted(set(cfg) - set(DATA_OPTIONS))
-        if unknown:
-            raise ValueError(f"unknown data option(s) {unknown}; known: {list(DATA_OPTIONS)}")
-        return cls(**cfg)
+        """Build from a plain dict (the ``data`` config); an unknown key raises a ValueError
+        naming it (:func:`ggik._options.check_options`)."""
+        return call_with_options("data", cls, cfg)
 
     def info(self) -> dict:
         """Plain description of the data saved with the model (robot list, seed, sizes)."""

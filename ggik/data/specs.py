@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from .._options import check_options
 from ..robots import Robot, RobotError, load_robot
 
 __all__ = ["RobotSpec", "normalize_robot_specs", "load_robots", "robot_fingerprint"]
@@ -39,11 +40,7 @@ def normalize_robot_specs(specs: RobotSpec | Sequence[RobotSpec]) -> list[dict]:
             entry = {"path": str(entry)}
         elif isinstance(entry, Mapping):
             entry = dict(entry)
-            unknown = sorted(set(entry) - set(_SPEC_KEYS))
-            if unknown:
-                raise ValueError(
-                    f"robot entry {entry!r}: unknown key(s) {unknown}; allowed: {list(_SPEC_KEYS)}"
-                )
+            check_options(f"robot entry {entry!r}", entry, _SPEC_KEYS)
             if ("path" in entry) == ("name" in entry):
                 raise ValueError(f"robot entry {entry!r}: give exactly one of 'path' or 'name'")
             entry["path"] = str(entry.pop("name", None) or entry["path"])

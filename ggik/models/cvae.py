@@ -24,12 +24,22 @@ STARTS = ("origin", "chain")
 
 _HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
 
-#: the paper's model size (Limoyo, Maric et al.): pass as ``CVAE(**PAPER_CONFIG)``
+#: the paper's model and objective (Limoyo, Maric et al.): ``CVAE(**PAPER_CONFIG)``. Its size
+#: (5 GNN layers of width 128, L = 16, K = 16), the plain ELBO (no free bits, no pose term),
+#: a decoder that moves every node, and the newer options at the values that reproduce the
+#: paper's model. ``conf/model/paper.yaml`` states the same (tested).
 PAPER_CONFIG: dict = {
     "hidden_channels": 128,
     "num_layers": 5,
     "latent_channels": 16,
     "num_components": 16,
+    "free_bits": 0.0,
+    "fix_anchors": False,
+    "pose_weight": 0.0,
+    "mixture": "node",
+    "recon_sigma": 1.0,
+    "start": "origin",
+    "decoder_passes": 1,
 }
 
 # Sampling decodes the replicas in as few passes as fit this many elements per (edges, hidden)
@@ -165,7 +175,7 @@ class CVAE(nn.Module):
 
     Args:
         arch (str): layer name in :data:`ggik.nn.LAYERS`. (default: ``"egnn"``)
-        hidden_channels (int): width of every GNN layer. (default: 128)
+        hidden_channels (int): width of every GNN layer. (default: 32)
         num_layers (int): layers per GNN. (default: 3)
         latent_channels (int): L, the latent width per node. (default: 16)
         num_components (int): K, mixture components of the prior. (default: 16)
@@ -177,24 +187,23 @@ class CVAE(nn.Module):
         kl_samples (int): S, Monte Carlo samples of the KL estimate. (default: 1)
         beta (float): weight of the KL term in ``loss``. (default: 1.0)
         free_bits (float): :math:`\lambda`, nats per node below which the KL is not
-            penalised (0: off). (default: 0.0)
+            penalised (0: off). (default: 0.25)
         anchor_weight (float): weight of the known nodes in ``recon``. (default: 1.0)
         min_scale (float): lower bound of every standard deviation. (default: 1e-4)
         fix_anchors (bool): the decoder keeps the partial graph's known nodes at their known
             positions after every layer (see :class:`~ggik.nn.GNN`'s ``fixed``), so only the
-            unknown nodes move. (default: ``False``)
+            unknown nodes move. (default: ``True``)
         decoder_layers (int, optional): layers of the decoder (``None``: ``num_layers``).
             (default: ``None``)
         encoder_layers (int, optional): layers of the encoder (``None``: ``num_layers``).
             (default: ``None``)
         pose_weight (float): weight of the ``pose`` term in ``loss`` (0: off; needs the
-            robots, see :meth:`loss`). (default: 0.0)
+            robots, see :meth:`loss`). (default: 10.0)
 
-    The defaults are the paper's widths (DESIGN.md section 7: width 128, L = 16, K = 16) at
-    3 layers instead of 5, so that 32 samples for one goal stay well under 50 ms on a 2-core
-    CPU; :data:`PAPER_CONFIG` gives the paper's 5 layers. (At width 64 the per-edge (E, F)
-    elementwise passes, not the matmuls, set a CPU training step's time.) The CPU training
-    default (``conf/model/default.yaml``) is narrower still, for its time budget.
+    The defaults are the CPU training model, sized to learn in about 15 minutes on 2 cores: 3
+    EGNN layers of width 32, L = 16, K = 16, free bits 0.25, pinned anchors and the pose term
+    with weight 10 (``conf/model/default.yaml`` states the same values; a test checks that
+    they agree). :data:`PAPER_CONFIG` gives the paper's model and objective.
     ``cvae.config`` is a plain dict of these arguments: ``CVAE(**cvae.config)`` rebuilds the
     model.
     """
@@ -202,7 +211,7 @@ class CVAE(nn.Module):
     def __init__(
         self,
         arch: str = "egnn",
-        hidden_channels: int = 128,
+        hidden_channels: int = 32,
         num_layers: int = 3,
         latent_channels: int = 16,
         num_components: int = 16,
@@ -211,12 +220,12 @@ class CVAE(nn.Module):
         layer_options: Mapping | None = None,
         kl_samples: int = 1,
         beta: float = 1.0,
-        free_bits: float = 0.0,
+        free_bits: float = 0.25,
         anchor_weight: float = 1.0,
         min_scale: float = 1e-4,
-        fix_anchors: bool = False,
+        fix_anchors: bool = True,
         decoder_layers: int | None = None,
-        pose_weight: float = 0.0,
+        pose_weight: float = 10.0,
         encoder_layers: int | None = None,
         mixture: str = "node",
         recon_sigma: float | str = 1.0,

@@ -8,6 +8,7 @@ from typing import ClassVar
 
 from torch import Tensor, nn
 
+from .._options import check_options
 from ._utils import check_bool, check_float, check_positive_int, resolve_act
 
 __all__ = ["GNNLayer", "LAYERS", "register_layer", "build_layer", "layer_class", "layer_options"]
@@ -126,10 +127,5 @@ def build_layer(name: str, channels: int, edge_channels: int = 0, **options) -> 
     message lists the valid ones); option values are checked by the layer itself.
     """
     cls = layer_class(name)
-    valid = layer_options(name)
-    unknown = sorted(set(options) - set(valid))
-    if unknown:
-        raise ValueError(
-            f"unknown option(s) {unknown} for layer {name!r}; valid options: {sorted(valid)}"
-        )
+    check_options(f"layer {name!r}", options, layer_options(name))
     return cls(channels, edge_channels, **options)

@@ -110,18 +110,34 @@ TUNABLE_OPTIONS = frozenset(
 )
 
 
-#: CVAE options added after checkpoints were first written, with the behaviour a model had
-#: before the option existed. A checkpoint that does not mention one was trained that way, so
-#: loading fills these values in, never the current defaults (which may differ).
+#: What a checkpoint that does not record a CVAE option was trained with, for every option.
+#: Loading fills a saved model config from this table, never from ``CVAE()``'s signature, so
+#: changing a default does not change how an existing checkpoint loads (a test checks that
+#: the table names every CVAE option). Checkpoints record the full config, but older ones lack
+#: the options from ``fix_anchors`` on; their models ran with the values here, which are also
+#: what ``CVAE()`` built when they were written (e.g. width 128, ``free_bits`` 0.0).
 PREDATING_VALUES = {
+    "arch": "egnn",
+    "hidden_channels": 128,
+    "num_layers": 3,
+    "latent_channels": 16,
+    "num_components": 16,
+    "node_channels": 4,
+    "edge_channels": 2,
+    "layer_options": None,
+    "kl_samples": 1,
+    "beta": 1.0,
+    "free_bits": 0.0,
+    "anchor_weight": 1.0,
+    "min_scale": 1e-4,
     "fix_anchors": False,
     "decoder_layers": None,
     "pose_weight": 0.0,
+    "encoder_layers": None,
     "mixture": "node",
     "recon_sigma": 1.0,
     "start": "origin",
     "decoder_passes": 1,
-    "encoder_layers": None,
     "squared_distances": False,
 }
 

@@ -2,15 +2,17 @@
 
 from __future__ import annotations
 
-import inspect
+import copy
 import logging
 import math
 from collections.abc import Mapping
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import lightning.pytorch as pl
 import torch
 
+from .._options import call_with_options, check_options
 from ..data.problems import make_generator
 from ..metrics import M_TO_MM, RAD_TO_DEG, is_success
 from ..models.inference import points_to_joints, posterior_mean_points, sample_joints, score_joints
@@ -26,7 +28,7 @@ from .checkpoint import (
 __all__ = [
     "GGIK",
     "DEFAULT_OPTIM",
-    "DEFAULT_VAL",
+    "ValidationSettings",
     "LOSS_KEYS",
     "NonFiniteTrainingError",
     "all_finite",
@@ -37,12 +39,30 @@ log = logging.getLogger("ggik.train")
 
 LOSS_KEYS = ("loss", "recon", "kl", "elbo")  # and "pose" when model.pose_weight > 0
 
-# The paper's schedule: AdamW, lr 3e-4, halved every 60 epochs.
+#: The optimizer of ``GGIK(optim=None)``: the CPU training default, fused AdamW at lr 2e-3
+#: annealed along a cosine over the whole run (``conf/optim/adamw_cosine.yaml`` states the
+#: same; tested). A given ``optim`` replaces ``optimizer`` and/or ``scheduler`` as a whole.
 DEFAULT_OPTIM = {
-    "optimizer": {"name": "adamw", "lr": 3e-4, "weight_decay": 0.01},
-    "scheduler": {"name": "step", "step_size": 60, "gamma": 0.5, "interval": "epoch"},
+    "optimizer": {"name": "adamw", "lr": 2e-3, "weight_decay": 0.01, "fused": True},
+    "scheduler": {"name": "cosine", "interval": "step", "T_max": None, "eta_min": 4e-5},
 }
-DEFAULT_VAL = {"num_samples": 32, "pos_tol_mm": 10.0, "rot_tol_deg": 1.0, "seed": 1}
+
+
+@dataclass(frozen=True)
+class ValidationSettings:
+    """The sampled validation of :class:`GGIK` (its ``val`` argument; ``val`` in
+    ``conf/train.yaml`` states the same defaults, tested).
+
+    Attributes:
+        num_samples: samples per validation goal.
+        pos_tol_mm, rot_tol_deg: a sample within both is a success (1 cm and 1 degree).
+        seed: seeds the loss noise, the samples and the chance level of every batch.
+    """
+
+    num_samples: int = 32
+    pos_tol_mm: float = 10.0
+    rot_tol_deg: float = 1.0
+    seed: int = 1
 
 _OPTIMIZERS = {"adamw": torch.optim.AdamW, "adam": torch.optim.Adam, "sgd": torch.optim.SGD}
 _SCHEDULERS = {
@@ -135,7 +155,9 @@ def _make_optim(params, optim: Mapping, run_length):
 def check_optim(optim: Mapping | None) -> dict:
     """Validate an ``optim`` config by building it for a dummy parameter (no Trainer needed);
     returns it with the defaults filled in. Raises ValueError naming the setting."""
-    optim = _merge("optim", DEFAULT_OPTIM, _plain(optim) or {})
+    optim = _plain(optim) or {}
+    check_options("optim", optim, DEFAULT_OPTIM)
+    optim = {**copy.deepcopy(DEFAULT_OPTIM), **optim}
     _make_optim([torch.zeros(1, requires_grad=True)], optim, lambda interval: 1)
     return optim
 
@@ -148,16 +170,6 @@ def _check_limit(value) -> int | None:
             f"max_consecutive_bad_steps must be a positive integer or null, got {value!r}"
         )
     return int(value)
-
-
-def _build_cvae(model: dict):
-    from ..models import CVAE
-
-    try:
-        return CVAE(**model)
-    except TypeError as err:
-        accepted = [p for p in inspect.signature(CVAE).parameters if p != "self"]
-        raise ValueError(f"model config: {err}; CVAE accepts {accepted}") from None
 
 
 class GGIK(pl.LightningModule):
@@ -197,9 +209,11 @@ class GGIK(pl.LightningModule):
         model: keyword arguments of ``CVAE`` (``arch``, ``hidden_channels``, ...).
         optim: ``{"optimizer": {"name": adamw|adam|sgd, **kwargs}, "scheduler": {"name":
             step|cosine|exponential|none, "interval": epoch|step, **kwargs}}``; the kwargs are
-            the torch class's; cosine with ``T_max=None`` anneals over the whole run.
+            the torch class's; cosine with ``T_max=None`` anneals over the whole run. Given
+            parts replace those of :data:`DEFAULT_OPTIM` (None: all of it).
         data: description of the training data (robot list, seed; informational).
-        val: ``num_samples``, ``pos_tol_mm``, ``rot_tol_deg``, ``seed``.
+        val: options of :class:`ValidationSettings` (``num_samples``, ``pos_tol_mm``,
+            ``rot_tol_deg``, ``seed``); the others keep their defaults.
         seed: seeds the Monte Carlo noise of the loss, per (rank, batch index), so a resumed
             run reproduces the uninterrupted one.
         max_consecutive_bad_steps: stop after this many skipped steps in a row (a positive
@@ -220,11 +234,13 @@ class GGIK(pl.LightningModule):
         model = _plain(model)
         if not isinstance(model, dict):
             raise ValueError(f"model must be a dict of CVAE arguments, got {type(model).__name__}")
+        from ..models import CVAE
+
         optim = check_optim(optim)
-        val = _merge("val", DEFAULT_VAL, _plain(val) or {})
-        self.cvae = _build_cvae(model)
+        val = asdict(call_with_options("val", ValidationSettings, _plain(val) or {}))
+        self.cvae = call_with_options("model", CVAE, model)
         # the model's full config (defaults filled in) makes the checkpoint self-describing
-        model = _plain(dict(getattr(self.cvae, "config", model)))
+        model = self.cvae.config
         self.save_hyperparameters(
             {
                 "model": model,
@@ -358,10 +374,10 @@ class GGIK(pl.LightningModule):
     def _pose_robots(self):
         """The training robots, for the CVAE's pose term (only loaded when it is on): the
         datamodule's, or else loaded from the data description saved with the model."""
-        if not getattr(self.cvae, "pose_weight", 0.0):
+        if not self.cvae.pose_weight:
             return None
-        datamodule = getattr(self._trainer, "datamodule", None) if self._trainer else None
-        robots = getattr(datamodule, "robots", None)
+        datamodule = self._trainer.datamodule if self._trainer is not None else None
+        robots = getattr(datamodule, "robots", None)  # None, or another DataModule
         if robots is None:
             if self._robots is None:
                 from ..data.specs import load_robots, normalize_robot_specs
@@ -509,8 +525,8 @@ def _newest_intact_checkpoint(trainer) -> tuple[str, int | None] | None:
     checkpoint callbacks wrote, or the checkpoint it resumed from."""
     if trainer is None:
         return None
-    paths = {getattr(trainer, "ckpt_path", None)}
-    for callback in getattr(trainer, "checkpoint_callbacks", []):
+    paths = {trainer.ckpt_path}
+    for callback in trainer.checkpoint_callbacks:  # Checkpoint subclasses: ModelCheckpoint's
         paths |= {getattr(callback, "last_model_path", None)}
         paths |= {getattr(callback, "best_model_path", None)}
     return first_intact(p for p in paths if p and Path(p).is_file())
@@ -549,14 +565,3 @@ def summarize_errors(records: list[dict], val_cfg: Mapping) -> dict[str, float]:
         metrics[f"{name}/pos_err_mm"] = p
         metrics[f"{name}/random_pos_err_mm"] = rp
     return metrics
-
-
-def _merge(what: str, defaults: dict, given: dict) -> dict:
-    if not isinstance(given, dict):
-        raise ValueError(f"{what} must be a dict, got {type(given).__name__}")
-    unknown = sorted(set(given) - set(defaults))
-    if unknown:
-        raise ValueError(f"unknown {what} option(s) {unknown}; known: {sorted(defaults)}")
-    out = dict(defaults)
-    out.update(given)
-    return out
