@@ -64,6 +64,7 @@ class ValidationSettings:
     rot_tol_deg: float = 1.0
     seed: int = 1
 
+
 _OPTIMIZERS = {"adamw": torch.optim.AdamW, "adam": torch.optim.Adam, "sgd": torch.optim.SGD}
 _SCHEDULERS = {
     "step": torch.optim.lr_scheduler.StepLR,
