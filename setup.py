@@ -2,7 +2,7 @@
 
 All metadata lives in pyproject.toml. A regular (non-editable) build copies conf/ next to the
 modules so `python -m ggik.train` finds its configs after `pip install .`; an editable install
-reads conf/ of the checkout directly (see ggik.train.config_dir).
+reads conf/ of the checkout directly (see ggik._cli.config_dir).
 """
 
 import shutil

@@ -29,4 +29,5 @@ hydra:
     dir: multirun/${task_name}/${now:%Y-%m-%d}/${now:%H-%M-%S}
     subdir: ${hydra.job.num}
   job:
+    name: ${task_name}   # the log file: <run dir>/evaluate.log
     chdir: false

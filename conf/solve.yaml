@@ -24,4 +24,5 @@ hydra:
     dir: multirun/${task_name}/${now:%Y-%m-%d}/${now:%H-%M-%S}
     subdir: ${hydra.job.num}
   job:
+    name: ${task_name}   # the log file: <run dir>/solve.log
     chdir: false

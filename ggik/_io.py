@@ -17,7 +17,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import IO
 
-__all__ = ["atomic_write", "atomic_write_bytes", "atomic_write_text"]
+__all__ = ["atomic_write", "atomic_write_bytes", "atomic_write_text", "atomic_write_json"]
 
 
 def atomic_write(path: str | Path, write: Callable[[IO[bytes]], object]) -> Path:
@@ -61,6 +61,14 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
 def atomic_write_text(path: str | Path, text: str, encoding: str = "utf-8") -> Path:
     """:func:`atomic_write` of ``text``."""
     return atomic_write_bytes(path, text.encode(encoding))
+
+
+def atomic_write_json(path: str | Path, data) -> Path:
+    """:func:`atomic_write_text` of ``data`` as indented JSON (a value JSON has no type for is
+    written as its ``str``)."""
+    import json
+
+    return atomic_write_text(path, json.dumps(data, indent=1, default=str))
 
 
 _UMASK: int | None = None

@@ -1,4 +1,4 @@
-"""Process-level numerics helpers."""
+"""Process-level numerics helpers: threads, allocator settings, a trig warm-up."""
 
 from __future__ import annotations
 
@@ -35,3 +35,29 @@ def tune_malloc(threshold: int = 1 << 30) -> bool:
     ok = libc.mallopt(M_MMAP_THRESHOLD, threshold) == 1
     ok &= libc.mallopt(M_TRIM_THRESHOLD, threshold) == 1
     return bool(ok)
+
+
+def set_threads(option) -> int:
+    """Set torch's intra-op threads: a positive number, or ``"auto"``/None = the CPU cores this
+    process may run on (its affinity mask, e.g. as limited by ``taskset`` or a container).
+    ``auto`` does not look at the load: what ran minutes before must not change a run.
+
+    Returns:
+        the number of threads set.
+    Raises:
+        ValueError: ``threads must be a positive integer or auto, got ...``.
+    """
+    if option in (None, "auto"):
+        try:
+            n = len(os.sched_getaffinity(0))
+        except AttributeError:  # not on Linux
+            n = os.cpu_count() or 1
+    else:
+        try:
+            n = int(option)
+        except (TypeError, ValueError):
+            n = 0
+        if n < 1 or isinstance(option, bool) or str(n) != str(option).strip():
+            raise ValueError(f"threads must be a positive integer or auto, got {option!r}")
+    torch.set_num_threads(n)
+    return n

@@ -118,6 +118,7 @@ def _train(argv: list[str]) -> int:
     from lightning.pytorch.callbacks import Callback
 
     import ggik.train as entry
+    import ggik.training.run as work
 
     class Probe(Callback):
         def on_train_start(self, trainer, pl_module):
@@ -129,8 +130,8 @@ def _train(argv: list[str]) -> int:
         def on_save_checkpoint(self, trainer, pl_module, checkpoint):
             _say(f"DUMP {checkpoint['global_step']} {digest(checkpoint['state_dict'])}")
 
-    make_callbacks = entry._make_callbacks
-    entry._make_callbacks = lambda cfg, has_logger: make_callbacks(cfg, has_logger) + [Probe()]
+    make_callbacks = work._make_callbacks
+    work._make_callbacks = lambda cfg, has_logger: make_callbacks(cfg, has_logger) + [Probe()]
     sys.argv = ["ggik.train", *argv]
     try:
         entry.main()
@@ -185,6 +186,7 @@ def main() -> None:
     import ggik.data  # noqa: F401
     import ggik.train  # noqa: F401
     import ggik.training.module  # noqa: F401
+    import ggik.training.run  # noqa: F401
 
     _say("READY")
     for line in sys.stdin:

@@ -5,7 +5,9 @@ the setting, never a traceback.
 Every case runs in this process (the entry point's ``main()`` with ``sys.argv`` set, output
 captured at the file-descriptor level, an uncaught ``SystemExit`` turned into its exit code
 and message as the interpreter would); one case of ggik.train and one of ggik.solve also run
-as real processes, and ``-m slow`` runs every case as a real process too.
+as real processes (``python -m``), one of ggik.evaluate as its console command
+(``ggik-evaluate``, the function pyproject.toml names), and ``-m slow`` runs every case both
+ways.
 """
 
 from __future__ import annotations
@@ -82,6 +84,14 @@ CASES = [
 ]
 # real processes in the default suite: one case of ggik.train and one of ggik.solve (seconds each)
 AS_PROCESS = {0, 16}
+AS_SCRIPT = {32}  # ggik-evaluate ckpt=<missing>
+
+# pyproject.toml's [project.scripts]: console command -> the function it calls
+SCRIPTS = {
+    "ggik-train": "ggik.train:main",
+    "ggik-solve": "ggik.solve.cli:main",
+    "ggik-evaluate": "ggik.evaluate.cli:main",
+}
 
 
 def _args(command: str, args: list[str], files: dict, run_dir: Path) -> list[str]:
@@ -122,12 +132,18 @@ def _in_process(command, args, capfd, monkeypatch) -> tuple[int, str, str]:
     return code, out, err
 
 
-def _process(command, args, cwd: Path) -> tuple[int, str, str]:
+def _process(command, args, cwd: Path, script: bool = False) -> tuple[int, str, str]:
     env = dict(os.environ, OMP_NUM_THREADS="1")
     env.pop("HYDRA_FULL_ERROR", None)
     env["GGIK_DATA_DIR"] = str(cwd / "data")
+    if script:  # what the console script installed for ggik-<command> runs
+        module, func = SCRIPTS[f"ggik-{command}"].split(":")
+        code = f"import sys; from {module} import {func}; sys.argv[0] = 'ggik-{command}'; "
+        start = [sys.executable, "-c", code + f"sys.exit({func}())"]
+    else:
+        start = [sys.executable, "-m", f"ggik.{command}"]
     p = subprocess.run(
-        [sys.executable, "-m", f"ggik.{command}", *args],
+        [*start, *args],
         cwd=cwd,
         env=env,
         capture_output=True,
@@ -144,6 +160,8 @@ def _params():
         yield pytest.param(*case, "in-process", id=f"{label}-in")
         marks = () if i in AS_PROCESS else (pytest.mark.slow,)
         yield pytest.param(*case, "process", id=f"{label}-proc", marks=marks)
+        marks = () if i in AS_SCRIPT else (pytest.mark.slow,)
+        yield pytest.param(*case, "script", id=f"{label}-script", marks=marks)
 
 
 @pytest.mark.parametrize("command, args, setting, code, says, how", list(_params()))
@@ -151,8 +169,8 @@ def test_bad_command_line_values(
     command, args, setting, code, says, how, files, tmp_path, capfd, monkeypatch
 ):
     argv = _args(command, args, files, tmp_path / "run")
-    if how == "process":
-        got, out, err = _process(command, argv, tmp_path)
+    if how in ("process", "script"):
+        got, out, err = _process(command, argv, tmp_path, script=how == "script")
     else:
         monkeypatch.setenv("GGIK_DATA_DIR", str(tmp_path / "data"))
         got, out, err = _in_process(command, argv, capfd, monkeypatch)
@@ -165,3 +183,18 @@ def test_bad_command_line_values(
     assert says is None or says in lines[0], f"{says!r} not in {lines[0]!r}"
     if os.environ.get("GGIK_SHOW_CLI_ERRORS"):
         print(f"\n{command} {' '.join(args)} -> {got}: {lines[0]}", file=sys.__stderr__)
+
+
+def test_console_scripts_are_the_python_m_commands():
+    """pyproject.toml's [project.scripts] name the same main() as ``python -m ggik.<command>``."""
+    import importlib
+    import re
+
+    text = (Path(__file__).resolve().parents[1] / "pyproject.toml").read_text()
+    section = text.split("[project.scripts]", 1)[1].split("\n[", 1)[0]
+    declared = dict(re.findall(r'^([\w-]+)\s*=\s*"([\w.:]+)"', section, flags=re.M))
+    assert declared == SCRIPTS
+    for script, target in SCRIPTS.items():
+        module, func = target.split(":")
+        entry = getattr(importlib.import_module(module), func)
+        assert entry is _main(script.removeprefix("ggik-")), script

@@ -99,14 +99,14 @@ def test_protocol_with_an_oracle_sampler(two_robots):
 def _compose(*overrides):
     from hydra import compose, initialize_config_dir
 
-    from ggik.solve.cli import config_dir
+    from ggik.train import config_dir
 
-    with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
+    with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
         return compose(config_name="evaluate", overrides=list(overrides))
 
 
 def test_evaluate_cli_writes_tables_and_pictures(tmp_path):
-    from ggik.evaluate.cli import run_evaluate
+    from ggik.evaluate.cli import run as run_evaluate
 
     # with the pose term on, as the default model has it: the test ELBO pass needs the robots
     ckpt = save_tiny_checkpoint(tmp_path / "tiny.ckpt", pose_weight=1.0, fix_anchors=True)
@@ -136,7 +136,7 @@ def test_evaluate_cli_writes_tables_and_pictures(tmp_path):
 
 
 def test_several_checkpoints_give_table_ii_and_summary_gathers_runs(tmp_path, capsys):
-    from ggik.evaluate.cli import run_evaluate
+    from ggik.evaluate.cli import run as run_evaluate
     from ggik.evaluate.summary import main as summary_main
 
     a = save_tiny_checkpoint(tmp_path / "a.ckpt", seed=0)

@@ -21,8 +21,9 @@ import torch
 from lightning.pytorch.callbacks import Callback
 from test_train import _cfg
 
-from ggik.train import TrainError, format_summary, train
+from ggik.train import TrainError, train
 from ggik.training import GGIK, NonFiniteTrainingError
+from ggik.training.summary import format_summary
 
 # -- a bad step is skipped, never applied --------------------------------------------------------
 

@@ -444,14 +444,14 @@ def test_cli_solves_a_pose_and_writes_csv(tiny_ckpt, tmp_path):
 def _compose(*overrides):
     from hydra import compose, initialize_config_dir
 
-    from ggik.solve.cli import config_dir
+    from ggik.train import config_dir
 
-    with initialize_config_dir(config_dir=config_dir(), version_base="1.3"):
+    with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
         return compose(config_name="solve", overrides=list(overrides))
 
 
 def test_cli_config_pose_file_npz(tiny_ckpt, tmp_path, capsys):
-    from ggik.solve.cli import run_solve
+    from ggik.solve.cli import run as run_solve
 
     robot = ggik.load_robot("ur10")
     T = robot.fk(robot.sample(3, torch.Generator().manual_seed(0)).double())
@@ -512,7 +512,7 @@ def test_importing_the_solver_does_not_import_lightning():
 
 def test_cli_distinct_with_the_shipped_model(tmp_path, capsys):
     from ggik.evaluate import wrapped_distances
-    from ggik.solve.cli import run_solve
+    from ggik.solve.cli import run as run_solve
 
     if not pretrained_path().is_file():
         pytest.skip("no shipped checkpoint in this checkout")

@@ -14,8 +14,10 @@ from hydra import compose, initialize_config_dir
 from lightning.pytorch.callbacks import Callback, ModelCheckpoint
 
 import ggik
-from ggik.train import TrainError, config_dir, format_summary, train, wandb_offline
+from ggik.train import TrainError, config_dir, train
 from ggik.training import GGIK, CheckpointError
+from ggik.training.loggers import wandb_offline
+from ggik.training.summary import format_summary
 
 ARCHS = ["egnn", "sage", "gat", "gcn", "mpnn"]
 
@@ -391,10 +393,18 @@ def test_non_editable_install_finds_its_configs(tmp_path):
     p = _run(tmp_path, "experiment=smoke", f"hydra.run.dir={tmp_path / 'run'}", env=env)
     assert p.returncode == 0, p.stderr[-3000:]
     assert (tmp_path / "run" / "checkpoints" / "last.ckpt").is_file()
+    # the console commands of [project.scripts] are installed and find the packaged configs
+    for command in ("train", "solve", "evaluate"):
+        script = site / "bin" / f"ggik-{command}"
+        assert script.is_file(), sorted(p.name for p in (site / "bin").iterdir())
+        shown = subprocess.run(
+            [str(script), "--cfg", "job"], cwd=tmp_path, env=env, capture_output=True, text=True
+        )
+        assert shown.returncode == 0 and f"task_name: {command}" in shown.stdout, shown.stderr
 
 
 def test_thread_setting():
-    from ggik.train import set_threads
+    from ggik._numerics import set_threads
 
     before = torch.get_num_threads()
     try:
@@ -406,7 +416,7 @@ def test_thread_setting():
             mp.setattr(os, "getloadavg", lambda: (2.0, 2.0, 2.0))
             assert set_threads("auto") == n
         for bad in (0, -1, "two", 1.5, True):
-            with pytest.raises(TrainError, match="threads"):
+            with pytest.raises(ValueError, match="^threads must be a positive integer or auto"):
                 set_threads(bad)
     finally:
         torch.set_num_threads(before)

@@ -1,16 +1,18 @@
-"""``python -m ggik.evaluate``: Table I for a checkpoint, Table II for several."""
+"""``python -m ggik.evaluate`` (or ``ggik-evaluate``): Table I for a checkpoint, Table II for
+several (config: ``conf/evaluate.yaml``). :func:`run` does the work; a bad setting, file or
+checkpoint ends the command with one line and exit code 1."""
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
-from .._io import atomic_write_text
+from .._cli import float_setting, hydra_output_dir, int_setting, pick_device, run_command
+from .._io import atomic_write_json
 from .protocol import evaluate, summarize, test_elbo
 from .report import table_i_markdown, table_i_rows, table_ii_markdown, table_ii_rows, write_csv
 
-__all__ = ["run_evaluate", "write_pictures", "SUMMARY_NAME"]
+__all__ = ["run", "main", "write_pictures", "SUMMARY_NAME"]
 
 SUMMARY_NAME = "summary.json"
 
@@ -90,20 +92,26 @@ def write_pictures(results, problems, out_dir: Path, label: str) -> list[Path]:
     return paths
 
 
-def run_evaluate(cfg, output_dir: Path) -> list[dict]:
-    """The body of ``python -m ggik.evaluate`` (a plain function, testable without Hydra).
+def run(cfg, output_dir: Path | None = None) -> list[dict]:
+    """The work of ``python -m ggik.evaluate`` (testable without Hydra).
 
+    Args:
+        cfg: the composed ``conf/evaluate.yaml``.
+        output_dir: where the tables go (None: the Hydra run directory).
     Returns:
         one entry per checkpoint: ``label``, ``arch``, ``ckpt``, ``summary`` (all robots),
         ``elbo`` (test-set loss terms or None), ``robots`` (Table I rows).
     """
     from ..data import ProblemSet, load_robots
-    from ..solve.cli import float_setting, int_setting, load_solver, pick_device
+    from ..solve.cli import load_solver
 
+    output_dir = output_dir if output_dir is not None else hydra_output_dir()
+    if output_dir is None:
+        raise ValueError("ggik.evaluate.cli.run needs output_dir outside a Hydra run")
     output_dir = Path(output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
-    device = pick_device(cfg.get("device", "auto"))
-    ckpts = _as_list(cfg.get("ckpt"))
+    device = pick_device(cfg.device)
+    ckpts = _as_list(cfg.ckpt)
     robots = load_robots(list(cfg.robots), setting="robots")
     num_problems = int_setting(cfg, "num_problems")
     num_samples, sample_seed = int_setting(cfg, "num_samples"), int_setting(cfg, "sample_seed")
@@ -115,13 +123,12 @@ def run_evaluate(cfg, output_dir: Path) -> list[dict]:
     if per_robot * len(robots) != num_problems:
         print(f"ggik.evaluate: {num_problems} problems do not split evenly over {len(robots)} "
               f"robots; using {per_robot} per robot")  # fmt: skip
-    cache_dir = cfg.get("cache_dir")
     problems = ProblemSet(
         robots,
         per_robot,
         seed=int_setting(cfg, "seed"),
         split=str(cfg.split),
-        cache_dir=False if cache_dir is False else cache_dir,
+        cache_dir=cfg.cache_dir,
     )
     many = len(ckpts) > 1
     taken: set = set()
@@ -138,7 +145,7 @@ def run_evaluate(cfg, output_dir: Path) -> list[dict]:
             seed=sample_seed,
             distinct_threshold_rad=threshold,
             goals_per_pass=goals_per_pass,
-            progress=bool(cfg.get("progress", True)),
+            progress=bool(cfg.progress),
         )
         elbo = None
         if cfg.elbo:
@@ -166,8 +173,7 @@ def run_evaluate(cfg, output_dir: Path) -> list[dict]:
             }
         )
     # atomic: `python -m ggik.evaluate.summary` reads it, also from jobs killed meanwhile
-    summary = json.dumps(_json_safe({"entries": entries}), indent=1)
-    atomic_write_text(output_dir / SUMMARY_NAME, summary)
+    atomic_write_json(output_dir / SUMMARY_NAME, _json_safe({"entries": entries}))
     if many:
         md = table_ii_markdown(entries)
         (output_dir / "table_ii.md").write_text(md + "\n")
@@ -175,3 +181,8 @@ def run_evaluate(cfg, output_dir: Path) -> list[dict]:
         print(md)
     print(f"ggik.evaluate: tables in {output_dir}")
     return entries
+
+
+def main() -> None:
+    """Console entry point (Hydra CLI)."""
+    run_command("evaluate", "evaluate", run, lambda: {ValueError: 1, FileNotFoundError: 1})

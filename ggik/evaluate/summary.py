@@ -2,7 +2,8 @@
 
 ``python -m ggik.evaluate -m ckpt=a.ckpt,b.ckpt`` writes one ``summary.json`` per job under
 ``multirun/evaluate/<date>/<time>/<job>/``; this gathers every ``summary.json`` below ``DIR``
-into ``table_ii.md`` and ``table_ii.csv`` in ``DIR``.
+into ``table_ii.md`` and ``table_ii.csv`` in ``DIR``. :func:`run` does the work; a missing
+directory or an unreadable summary ends the command with one line and exit code 2.
 """
 
 from __future__ import annotations
@@ -12,10 +13,11 @@ import json
 import sys
 from pathlib import Path
 
+from .._cli import reporting_errors
 from .cli import SUMMARY_NAME
 from .report import table_ii_markdown, table_ii_rows, write_csv
 
-__all__ = ["collect", "main"]
+__all__ = ["collect", "run", "main"]
 
 
 def collect(root: Path) -> list[dict]:
@@ -33,22 +35,30 @@ def collect(root: Path) -> list[dict]:
     return entries
 
 
+def run(cfg) -> list[dict]:
+    """The work of the command: ``cfg`` has ``root``, the multirun directory. Writes
+    ``table_ii.md`` and ``table_ii.csv`` there, prints the table and returns the entries."""
+    root = Path(cfg["root"])
+    if not root.is_dir():
+        raise ValueError(f"{root} is not a directory")
+    entries = collect(root)
+    if not entries:
+        raise ValueError(f"no {SUMMARY_NAME} below {root}")
+    md = table_ii_markdown(entries)
+    (root / "table_ii.md").write_text(md + "\n")
+    write_csv(table_ii_rows(entries), root / "table_ii.csv")
+    print(md)
+    print(f"wrote {root / 'table_ii.md'} and table_ii.csv")
+    return entries
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Console entry point: ``DIR`` on the command line; 0 when the tables are written."""
     parser = argparse.ArgumentParser(prog="python -m ggik.evaluate.summary", description=__doc__)
     parser.add_argument("root", type=Path, help="a multirun directory of ggik.evaluate")
     args = parser.parse_args(argv)
-    if not args.root.is_dir():
-        print(f"ggik.evaluate.summary: error: {args.root} is not a directory", file=sys.stderr)
-        return 2
-    entries = collect(args.root)
-    if not entries:
-        print(f"ggik.evaluate.summary: error: no {SUMMARY_NAME} below {args.root}", file=sys.stderr)
-        return 2
-    md = table_ii_markdown(entries)
-    (args.root / "table_ii.md").write_text(md + "\n")
-    write_csv(table_ii_rows(entries), args.root / "table_ii.csv")
-    print(md)
-    print(f"wrote {args.root / 'table_ii.md'} and table_ii.csv")
+    with reporting_errors("evaluate.summary", {ValueError: 2}):
+        run({"root": args.root})
     return 0
 
 

@@ -1,4 +1,6 @@
-"""``python -m ggik.solve``: solve one pose or a file of poses and print the solutions."""
+"""``python -m ggik.solve`` (or ``ggik-solve``): solve one pose or a file of poses and print
+the solutions (config: ``conf/solve.yaml``). :func:`run` does the work; a bad setting, file,
+goal or checkpoint ends the command with one line and exit code 1."""
 
 from __future__ import annotations
 
@@ -10,57 +12,14 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from .._cli import hydra_output_dir, int_setting, pick_device, run_command
 from ..metrics import M_TO_MM, RAD_TO_DEG
 from ._goals import GoalError, pose_from_xyz_quat
 from .solution import IKSolution
 
-__all__ = [
-    "run_solve",
-    "load_poses",
-    "write_solutions",
-    "format_solutions",
-    "config_dir",
-    "int_setting",
-    "float_setting",
-]
+__all__ = ["run", "main", "load_poses", "write_solutions", "format_solutions", "load_solver"]
 
 log = logging.getLogger("ggik.solve")
-
-
-def config_dir() -> str:
-    """The Hydra config folder (the one ``python -m ggik.train`` uses), as a string."""
-    from ..train import config_dir as _train_config_dir
-
-    return str(_train_config_dir())
-
-
-def int_setting(cfg, name: str, default=None) -> int:
-    """``cfg[name]`` as an int, or a ValueError that names the setting."""
-    value = cfg.get(name, default)
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise ValueError(f"{name} must be an integer, got {value!r}")
-    return value
-
-
-def float_setting(cfg, name: str, default=None) -> float:
-    """``cfg[name]`` as a float, or a ValueError that names the setting."""
-    value = cfg.get(name, default)
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ValueError(f"{name} must be a number, got {value!r}")
-    return float(value)
-
-
-def pick_device(name: str) -> torch.device:
-    """``auto`` (CUDA when available, else CPU), ``cpu``, ``cuda`` or ``cuda:N``."""
-    if name in (None, "auto"):
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    try:
-        device = torch.device(name)
-    except RuntimeError:
-        raise ValueError(f"device={name!r}: use auto, cpu, cuda or cuda:N") from None
-    if device.type == "cuda" and not torch.cuda.is_available():
-        raise ValueError(f"device={name!r}, but CUDA is not available here")
-    return device
 
 
 def load_poses(path: str | Path) -> torch.Tensor:
@@ -228,18 +187,25 @@ def load_solver(ckpt, device: torch.device):
         raise CheckpointError(f"ckpt: {err}") from None
 
 
-def run_solve(cfg, output_dir: Path | None = None) -> IKSolution:
-    """The body of ``python -m ggik.solve`` (a plain function, testable without Hydra)."""
+def run(cfg, output_dir: Path | None = None) -> IKSolution:
+    """The work of ``python -m ggik.solve`` (testable without Hydra): load the robot, the goals
+    and the solver, solve, print the table and write ``out``.
+
+    Args:
+        cfg: the composed ``conf/solve.yaml``.
+        output_dir: where a relative ``out=`` goes (None: the Hydra run directory, or the
+            working directory outside a Hydra run).
+    """
     from ..robots import RobotError, load_robot
 
-    device = pick_device(cfg.get("device", "auto"))
+    device = pick_device(cfg.device)
     try:
         robot = load_robot(cfg.robot, cfg.get("base_link"), cfg.get("ee_link"))
     except RobotError as err:
         raise RobotError(f"robot: {err}") from None
     T_goal = _goals_from_cfg(cfg)
     solver, source = load_solver(cfg.get("ckpt"), device)
-    generator = torch.Generator(device=solver.device).manual_seed(int_setting(cfg, "seed", 0))
+    generator = torch.Generator(device=solver.device).manual_seed(int_setting(cfg, "seed"))
     start = time.perf_counter()
     sol = solver.solve(
         robot,
@@ -258,7 +224,7 @@ def run_solve(cfg, output_dir: Path | None = None) -> IKSolution:
         f"{cfg.num_samples} samples each{' + refinement' if cfg.refine else ''}, model "
         f"{source} on {solver.device}: {elapsed:.3f} s"
     )
-    print(format_solutions(sol, T_goal, show=int_setting(cfg, "show", 5)))
+    print(format_solutions(sol, T_goal, show=int_setting(cfg, "show")))
     print(
         f"success: {int(sol.any_success.sum())}/{sol.num_goals} goals solved within "
         f"{sol.tolerance[0]:g} mm / {sol.tolerance[1]:g} deg; best position error "
@@ -267,8 +233,14 @@ def run_solve(cfg, output_dir: Path | None = None) -> IKSolution:
     out = cfg.get("out")
     if out:
         out = Path(out).expanduser()
+        output_dir = output_dir if output_dir is not None else hydra_output_dir()
         if not out.is_absolute() and output_dir is not None:
-            out = output_dir / out
+            out = Path(output_dir) / out
         write_solutions(out, sol, T_goal, robot.joint_names)
         print(f"wrote {out}")
     return sol
+
+
+def main() -> None:
+    """Console entry point (Hydra CLI)."""
+    run_command("solve", "solve", run, lambda: {ValueError: 1, FileNotFoundError: 1})

@@ -12,6 +12,8 @@ __all__ = [
     "CheckpointError",
     "CHECKPOINT_FORMAT",
     "read_checkpoint",
+    "read_checkpoint_setting",
+    "model_mismatch",
     "newest_intact_checkpoint",
     "compare_model_configs",
     "complete_model_config",
@@ -70,6 +72,29 @@ def read_checkpoint(path: str | Path, map_location="cpu") -> dict:
             f"this ggik reads format <= {CHECKPOINT_FORMAT}: upgrade ggik"
         )
     return ckpt
+
+
+def read_checkpoint_setting(path: str | Path, setting: str) -> dict:
+    """:func:`read_checkpoint` of the file a setting (``ckpt_path``, ``init_from``) names; a
+    missing or damaged file is one :class:`CheckpointError` that names the setting and the
+    newest intact checkpoint beside it (to use instead)."""
+    try:
+        return read_checkpoint(path)
+    except CheckpointError as err:
+        message = f"{setting}: {err}"
+        folder = Path(path).parent
+        if folder.is_dir():
+            found = newest_intact_checkpoint(folder, exclude=[path])
+            if found is None:
+                message += f"; there is no intact checkpoint beside it in {folder}"
+            else:
+                other, step = found
+                at = "" if step is None else f" (step {step})"
+                message += (
+                    f"; the newest intact checkpoint beside it is {other}{at}: "
+                    f"use {setting}={other}"
+                )
+        raise CheckpointError(message) from None
 
 
 def newest_intact_checkpoint(
@@ -139,12 +164,30 @@ PREDATING_VALUES = {
     "start": "origin",
     "decoder_passes": 1,
     "squared_distances": False,
+    "context_pos_updates": True,
 }
 
 
 def complete_model_config(model: dict) -> dict:
     """A saved model config with the options it predates filled in (:data:`PREDATING_VALUES`)."""
     return {**PREDATING_VALUES, **model}
+
+
+def model_mismatch(saved: dict, current: dict, path: str, setting: str) -> str | None:
+    """Why the model of checkpoint ``path`` (its saved model config) cannot be the start of a
+    run that builds ``current``, or None when it can. ``setting="init_from"`` (fine-tuning)
+    may change :data:`TUNABLE_OPTIONS`; any other (resuming) must match exactly."""
+    if saved.get("arch") != current.get("arch"):
+        return (
+            f"{setting}={path} holds a model with arch={saved.get('arch')!r}, but this run "
+            f"builds arch={current.get('arch')!r}: pass arch={saved.get('arch')} (and the same "
+            "model settings) or another checkpoint"
+        )
+    ignore = TUNABLE_OPTIONS if setting == "init_from" else ()
+    diffs = compare_model_configs(saved, current, ignore)
+    if diffs:
+        return f"{setting}={path} was trained with other model settings: " + "; ".join(diffs)
+    return None
 
 
 def compare_model_configs(saved: dict, current: dict, ignore=()) -> list[str]:
