@@ -232,6 +232,7 @@ class CVAE(nn.Module):
         start: str = "origin",
         decoder_passes: int = 1,
         squared_distances: bool = False,
+        context_pos_updates: bool = True,
     ):
         super().__init__()
         layer_class(arch)  # unknown names fail here, with the list of registered ones
@@ -271,6 +272,7 @@ class CVAE(nn.Module):
         self.start = check_choice("start", start, STARTS)
         self.decoder_passes = check_positive_int("decoder_passes", decoder_passes)
         self.squared_distances = check_bool("squared_distances", squared_distances)
+        self.context_pos_updates = check_bool("context_pos_updates", context_pos_updates)
 
         L, K = latent_channels, num_components
         common = dict(
@@ -281,9 +283,11 @@ class CVAE(nn.Module):
             edge_channels=edge_channels + (edge_channels - 1) * squared_distances,
             layer_options=self.layer_options,
         )
-        enc = dict(common, num_layers=encoder_layers or num_layers)
+        # the encoder and the prior output features only: their positions may stay fixed
+        context = dict(common, update_pos=context_pos_updates)
+        enc = dict(context, num_layers=encoder_layers or num_layers)
         self.encoder = GNN(in_channels=node_channels, out_channels=2 * L, **enc)
-        self.prior_net = GNN(in_channels=node_channels, out_channels=K * (1 + 2 * L), **common)
+        self.prior_net = GNN(in_channels=node_channels, out_channels=K * (1 + 2 * L), **context)
         dec = dict(common, num_layers=decoder_layers or num_layers)
         self.decoder = GNN(in_channels=L + node_channels, pos_out=True, **dec)
 
@@ -313,6 +317,7 @@ class CVAE(nn.Module):
             "start": self.start,
             "decoder_passes": self.decoder_passes,
             "squared_distances": self.squared_distances,
+            "context_pos_updates": self.context_pos_updates,
         }
 
     def reset_parameters(self) -> None:
