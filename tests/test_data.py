@@ -178,9 +178,14 @@ def test_stream_loader_position_and_state(robots):
     assert len(batches) == 3  # 9, 10, 11
     _same_batch(batches[0], stream.batch(9))
     assert loader.state_dict() == {"seed": 0, "rank": 0, "start": 9}
+    where["next"] = 10  # the trainer's count is the one record of the position
+    _same_batch(next(iter(loader)), stream.batch(10))
+    # a checkpoint's loader state does not move the stream; another seed is worth a warning
     fresh = StreamLoader(ProblemStream(robots, batch_size=2, steps_per_epoch=4, seed=0))
     fresh.load_state_dict(loader.state_dict())
-    _same_batch(next(iter(fresh)), stream.batch(9))
+    _same_batch(next(iter(fresh)), stream.batch(0))
+    with pytest.warns(UserWarning, match="data.seed=0, but the checkpoint was trained with seed 3"):
+        fresh.load_state_dict({"seed": 3, "rank": 0, "start": 9})
     with pytest.raises(ValueError, match="persistent_workers"):
         StreamLoader(stream, num_workers=1, persistent_workers=True)
 

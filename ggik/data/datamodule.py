@@ -141,6 +141,3 @@ class GGIKDataModule(pl.LightningDataModule):
 
     def test_dataloader(self):
         return self._eval_loader(self.test_set)
-
-    def state_dict(self) -> dict:
-        return {"seed": self.seed, "robots": [r.name for r in self.robots]}

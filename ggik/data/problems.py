@@ -62,21 +62,17 @@ def build_graphs(robots: Sequence[Robot], qs: Sequence[torch.Tensor]):
         (full, partial): two ``torch_geometric`` Batches holding the same sum(n_r) problems in
         the same order (robot by robot); the goals are FK(q) in each robot's base frame.
     """
-    from .. import graph
+    from ..graph import concat_batches, problem_graphs
 
-    # problem_graphs evaluates the chain once for both graphs; fall back to the two builders
-    make_pair = getattr(graph, "problem_graphs", None) or (
-        lambda robot, q: (graph.full_graph(robot, q), graph.partial_graph(robot, robot.fk(q)))
-    )
     fulls, partials = [], []
     for robot, q in zip(robots, qs, strict=True):
         if q.shape[0] == 0:
             continue
-        full, partial = make_pair(robot, q)
+        full, partial = problem_graphs(robot, q)  # the chain evaluated once for both
         fulls.append(full)
         partials.append(partial)
     if not fulls:
         raise ValueError("build_graphs: no problems (every robot got 0)")
     if len(fulls) == 1:
         return fulls[0], partials[0]
-    return graph.concat_batches(fulls), graph.concat_batches(partials)
+    return concat_batches(fulls), concat_batches(partials)

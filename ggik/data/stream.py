@@ -111,22 +111,20 @@ class ProblemStream(IterableDataset):
         for index in range(start, stop, step):
             yield self.batch(index)
 
-    def state_dict(self) -> dict:
-        return {"seed": self.seed, "rank": self.rank, "start": self.start}
-
-    def load_state_dict(self, state: dict) -> None:
-        self.start = int(state["start"])
-
 
 class StreamLoader(DataLoader):
-    """A DataLoader over a :class:`ProblemStream` that knows where the stream stands.
+    """A DataLoader over a :class:`ProblemStream` that starts where training stands.
 
-    ``position`` is a callable returning the index of the next batch to train on (the
-    DataModule passes one that reads the trainer's progress, which Lightning restores from a
-    checkpoint). Before each pass the stream is moved there, so a resumed run continues with
-    the very batch an uninterrupted one would have used. ``state_dict`` makes the loader
-    resumable in Lightning's sense (no "not resumable" warning; the position is stored in the
-    checkpoint too).
+    ``position`` is a callable returning the index of the next batch to train on; the
+    DataModule passes one that reads the trainer's count of batches, which Lightning restores
+    from a checkpoint. That count is the one record of the stream's position: before each pass
+    the stream's ``start`` is set from it, so a resumed run continues with the very batch an
+    uninterrupted one would have used. Without ``position`` a pass starts at the stream's
+    ``start``.
+
+    ``state_dict`` (the seed, the rank and the position) makes the loader resumable in
+    Lightning's sense and records where a checkpoint was taken; ``load_state_dict`` only warns
+    when the checkpoint's stream had another seed (the position comes from the trainer).
     """
 
     def __init__(self, stream: ProblemStream, position=None, num_workers: int = 0, **options):
@@ -142,10 +140,9 @@ class StreamLoader(DataLoader):
         return super().__iter__()
 
     def state_dict(self) -> dict:
-        state = self.dataset.state_dict()
-        if self._position is not None:
-            state["start"] = int(self._position())
-        return state
+        stream = self.dataset
+        start = int(self._position()) if self._position is not None else stream.start
+        return {"seed": stream.seed, "rank": stream.rank, "start": start}
 
     def load_state_dict(self, state: dict) -> None:
         if int(state.get("seed", self.dataset.seed)) != self.dataset.seed:
@@ -155,4 +152,3 @@ class StreamLoader(DataLoader):
                 f"resuming with data.seed={self.dataset.seed}, but the checkpoint was trained "
                 f"with seed {state['seed']}: the data stream will differ from the original run"
             )
-        self.dataset.load_state_dict(state)
