@@ -25,7 +25,7 @@ from ggik.graph import (
 )
 
 ROBOTS = ["kuka", "lwa4d", "lwa4p", "panda", "ur10"]
-# DESIGN.md section 5: known undirected edges of N(N-1)/2.
+# docs/design.md, "The distance-geometric graph": known undirected edges of N(N-1)/2.
 KNOWN_EDGES = {"kuka": (61, 153), "lwa4d": (73, 153), "lwa4p": (60, 120), "panda": (67, 153)}
 KNOWN_EDGES["ur10"] = (54, 120)
 

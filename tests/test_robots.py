@@ -20,7 +20,7 @@ pin = pytest.importorskip("pinocchio")
 F64 = torch.float64
 TOL = 1e-6  # metres and radians, float64
 
-# Expected built-in robots: name -> dof (DESIGN.md section 4).
+# Expected built-in robots: name -> dof (the joint tables of docs/design.md).
 BUILTIN_DOF = {"kuka": 7, "lwa4d": 7, "lwa4p": 6, "panda": 7, "ur10": 6}
 
 

@@ -226,7 +226,7 @@ def test_fine_tune_may_change_the_objective_and_reads_older_checkpoints():
 
 def test_the_shipped_checkpoint_loads_as_it_was_trained():
     """It records the options it had (width 32, free bits 0.25) and predates the rest; those
-    come from PREDATING_VALUES, not from CVAE()'s defaults, which now differ."""
+    come from PREDATING_VALUES, not from CVAE()'s defaults, which differ."""
     from ggik.graph import partial_graph
     from ggik.models import CVAE
 
@@ -235,7 +235,7 @@ def test_the_shipped_checkpoint_loads_as_it_was_trained():
     model = GGIK.load_from_checkpoint(PRETRAINED)
     trained = dict(stored, fix_anchors=False, decoder_layers=None, encoder_layers=None)
     trained.update(pose_weight=0.0, mixture="node", recon_sigma=1.0, start="origin")
-    trained.update(decoder_passes=1, squared_distances=False)
+    trained.update(decoder_passes=1, squared_distances=False, context_pos_updates=True)
     assert model.cvae.config == trained
     assert (trained["hidden_channels"], trained["free_bits"]) == (32, 0.25)
 
