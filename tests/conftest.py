@@ -13,6 +13,16 @@ def _seed():
     yield
 
 
+@pytest.fixture
+def one_thread():
+    """torch on one intra-op thread for the test: on tiny tensors and a shared 2-core machine
+    a second thread mostly waits (10-100x slower, 36 s instead of 1 s for the restarts test)."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
 def _erd_root():
     try:
         dist = importlib.metadata.distribution("example-robot-data")

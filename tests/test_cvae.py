@@ -23,13 +23,7 @@ ARCHS = ["egnn", "sage", "gat", "gcn", "mpnn"]
 SIZES = (9, 7, 8)  # mixed graph sizes in one batch
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    # Tiny graphs: intra-op threads only add synchronisation, which costs 10-100x on a shared CPU.
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_thread")  # tiny graphs (see conftest.py)
 
 
 # The paper's objective, whose terms these tests compute by hand; the tests of the other

@@ -30,13 +30,7 @@ KNOWN_EDGES = {"kuka": (61, 153), "lwa4d": (73, 153), "lwa4p": (60, 120), "panda
 KNOWN_EDGES["ur10"] = (54, 120)
 
 
-@pytest.fixture(scope="module", autouse=True)
-def _one_thread():
-    # Tiny tensor ops: on a shared 2-core machine a second intra-op thread mostly waits.
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_thread")  # tiny tensor ops (see conftest.py)
 
 
 @pytest.fixture(scope="module")

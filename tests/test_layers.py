@@ -15,13 +15,7 @@ F = 8  # feature width of the layer tests
 EDGE = 2  # [distance, known flag]
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    # Tiny graphs: intra-op threads only add synchronisation, which costs 10-100x on a shared CPU.
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_thread")  # tiny graphs (see conftest.py)
 
 
 def layer_inputs(num_nodes: int, seed: int = 0, dtype=torch.float64):

@@ -61,16 +61,6 @@ def test_geometric_jacobian_matches_autograd(robots, name):
         torch.testing.assert_close(J[3:], omega, atol=1e-12, rtol=0)
 
 
-@pytest.fixture
-def one_thread():
-    # 6,400 tiny 7-vectors per step: on a shared, oversubscribed CPU, intra-op threads spend
-    # more time waiting for each other than computing (measured 36 s vs 1 s here).
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
 def test_random_restarts_solve_random_reachable_goals(robots, one_thread):
     """≥ 99.5 % of random reachable goals solved within 1 mm / 0.1° from random starts."""
     solved, total = 0, 0
@@ -121,11 +111,17 @@ def test_wide_joints_wrap_instead_of_sticking(robots):
     assert bool(robot.within_limits(res.q, tol=0))
 
 
+def _goals_and_starts(robot, seed: int, goals: int, starts: int):
+    """(goals, 4, 4) reachable goals, (goals, starts, dof) random starts and the generator that
+    drew them, seeded with ``seed``."""
+    g = torch.Generator().manual_seed(seed)
+    T_goal = robot.fk(robot.sample(goals, g))
+    return T_goal, robot.sample(goals * starts, g).reshape(goals, starts, robot.dof), g
+
+
 def test_refine_batched_equals_single(robots):
     robot = robots["kuka"]
-    g = torch.Generator().manual_seed(11)
-    T_goal = robot.fk(robot.sample(3, g))
-    q0 = robot.sample(15, g).reshape(3, 5, robot.dof)
+    T_goal, q0, _ = _goals_and_starts(robot, seed=11, goals=3, starts=5)
     batched = refine(robot, q0, T_goal)
     for b in range(3):
         for s in range(5):
@@ -159,9 +155,7 @@ def test_refine_unreachable_goal_returns_best_effort(robots):
 
 def test_refine_and_restarts_keep_the_shape_that_was_asked(robots):
     robot = robots["panda"]
-    g = torch.Generator().manual_seed(3)
-    T = robot.fk(robot.sample(2, g))
-    q0 = robot.sample(10, g).reshape(2, 5, robot.dof)
+    T, q0, g = _goals_and_starts(robot, seed=3, goals=2, starts=5)
     batched = refine(robot, q0, T)
     one = refine(robot, q0[0], T[0])  # (S, dof) with one (4, 4) goal
     assert one.q.shape == (5, 7) and one.position_error.shape == one.converged.shape == (5,)

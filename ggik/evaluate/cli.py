@@ -10,7 +10,7 @@ from pathlib import Path
 from .._cli import float_setting, hydra_output_dir, int_setting, pick_device, run_command
 from .._io import atomic_write_json
 from .protocol import evaluate, summarize, test_elbo
-from .report import table_i_markdown, table_i_rows, table_ii_markdown, table_ii_rows, write_csv
+from .report import table_i_markdown, table_i_rows, write_csv, write_table_ii
 
 __all__ = ["run", "main", "write_pictures", "SUMMARY_NAME"]
 
@@ -175,10 +175,7 @@ def run(cfg, output_dir: Path | None = None) -> list[dict]:
     # atomic: `python -m ggik.evaluate.summary` reads it, also from jobs killed meanwhile
     atomic_write_json(output_dir / SUMMARY_NAME, _json_safe({"entries": entries}))
     if many:
-        md = table_ii_markdown(entries)
-        (output_dir / "table_ii.md").write_text(md + "\n")
-        write_csv(table_ii_rows(entries), output_dir / "table_ii.csv")
-        print(md)
+        print(write_table_ii(entries, output_dir))
     print(f"ggik.evaluate: tables in {output_dir}")
     return entries
 

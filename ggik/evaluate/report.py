@@ -16,6 +16,7 @@ __all__ = [
     "table_ii_markdown",
     "table_ii_rows",
     "write_csv",
+    "write_table_ii",
 ]
 
 
@@ -183,3 +184,12 @@ def table_ii_markdown(entries: Sequence[dict]) -> str:
         "per-problem statistics); test ELBO = mean of the model's `elbo` over the test set"
     )
     return "\n".join([title, "", markdown_table(headers, rows)])
+
+
+def write_table_ii(entries: Sequence[dict], directory: Path) -> str:
+    """Write Table II of ``entries`` as ``table_ii.md`` and ``table_ii.csv`` in ``directory``;
+    returns the Markdown."""
+    md = table_ii_markdown(entries)
+    (Path(directory) / "table_ii.md").write_text(md + "\n")
+    write_csv(table_ii_rows(entries), Path(directory) / "table_ii.csv")
+    return md

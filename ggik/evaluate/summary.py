@@ -15,7 +15,7 @@ from pathlib import Path
 
 from .._cli import reporting_errors
 from .cli import SUMMARY_NAME
-from .report import table_ii_markdown, table_ii_rows, write_csv
+from .report import write_table_ii
 
 __all__ = ["collect", "run", "main"]
 
@@ -44,10 +44,7 @@ def run(cfg) -> list[dict]:
     entries = collect(root)
     if not entries:
         raise ValueError(f"no {SUMMARY_NAME} below {root}")
-    md = table_ii_markdown(entries)
-    (root / "table_ii.md").write_text(md + "\n")
-    write_csv(table_ii_rows(entries), root / "table_ii.csv")
-    print(md)
+    print(write_table_ii(entries, root))
     print(f"wrote {root / 'table_ii.md'} and table_ii.csv")
     return entries
 
