@@ -463,3 +463,194 @@ def test_pose_weight_adds_the_pose_term_and_trains_every_parameter():
         model.loss(full, partial, robots=_robots()[:1])
     with pytest.raises(ValueError, match="pose_weight"):
         CVAE(pose_weight=-1.0)
+
+
+# -- the study options: mixture per graph, likelihood scale, start, passes, edge inputs --------
+
+
+def test_graph_mixture_kl_matches_an_oracle():
+    S = 3
+    model = small_cvae(kl_samples=S, mixture="graph")
+    full, partial, _, _ = toy()
+    out = model.loss(full, partial, generator=gen(4))
+    N, B, L = full.num_nodes, full.num_graphs, model.latent_channels
+    eps = torch.randn((S, N, L), generator=gen(4), dtype=torch.float64)
+    mu_q, sigma_q = model.posterior(full)
+    log_pi, mu_p, sigma_p = model.prior(partial)
+    # one set of mixture weights per graph, on every one of its nodes
+    first = log_pi[partial.ptr[:-1]]
+    assert_close(log_pi, first[partial.batch])
+    assert_close(first.exp().sum(-1), torch.ones(B, dtype=torch.float64))
+    z = mu_q + sigma_q * eps
+    log_q = scatter(Normal(mu_q, sigma_q).log_prob(z).sum(-1), full.batch, 1, dim_size=B)
+    comp = Normal(mu_p, sigma_p).log_prob(z.unsqueeze(-2)).sum(-1)  # (S, N, K)
+    comp = scatter(comp, full.batch, 1, dim_size=B)  # (S, B, K): product over a graph's nodes
+    log_p = torch.logsumexp(first + comp, -1)
+    assert_close(out["kl"], (log_q - log_p).mean(0).mean())
+    # the per-node prior is a different density
+    node = small_cvae(kl_samples=S).loss(full, partial, generator=gen(4))
+    assert not torch.allclose(node["kl"], out["kl"])
+
+
+def _two_mode_prior(model, K=2):
+    """Replace the prior by two far-apart, narrow, equally likely components (+10 / -10)."""
+
+    def prior(g):
+        N, L = g.num_nodes, model.latent_channels
+        mu = torch.stack([torch.full((N, L), 10.0), torch.full((N, L), -10.0)], 1)
+        sigma = torch.full((N, K, L), 1e-3)
+        log_pi = torch.full((N, K), math.log(0.5))
+        return log_pi.double(), mu.double(), sigma.double()
+
+    return prior
+
+
+@pytest.mark.parametrize("mixture", ["node", "graph"])
+def test_mixture_component_per_node_or_per_graph(monkeypatch, mixture):
+    model = small_cvae(mixture=mixture, num_components=2)
+    _, partial, _, _ = toy()
+    monkeypatch.setattr(model, "_prior", _two_mode_prior(model))
+    drawn = []
+    decode = model._decode
+    monkeypatch.setattr(
+        model, "_decode", lambda z, g, replicas=1: drawn.append(z) or decode(z, g, replicas)
+    )
+    S = 16
+    model.sample(partial, S, generator=gen(6))
+    z = torch.cat(drawn).view(S, partial.num_nodes, -1)
+    sign = z[..., 0] > 0  # the component each node drew, per sample
+    per_graph = [sign[:, partial.batch == b] for b in range(partial.num_graphs)]
+    uniform = all(bool((s == s[:, :1]).all()) for s in per_graph)
+    assert uniform == (mixture == "graph")
+    assert sign.any() and not sign.all()  # both components are drawn
+
+
+def test_graph_mixture_sample_batch_equals_one_goal_at_a_time():
+    model = small_cvae(mixture="graph").eval()
+    _, partial = robot_batch()
+    samples = model.sample(partial, 4, generator=gen(8))
+    for b, single in enumerate(partial.to_data_list()):
+        nodes = slice(int(partial.ptr[b]), int(partial.ptr[b + 1]))
+        alone = model.sample(Batch.from_data_list([single]), 4, generator=gen(8))
+        assert_close(samples[:, nodes], alone, rtol=1e-10, atol=1e-10)
+
+
+def test_recon_sigma_scales_the_likelihood():
+    full, partial, _, _ = toy()
+    base = small_cvae().loss(full, partial, generator=gen())
+    sigma = 0.1
+    model = small_cvae(recon_sigma=sigma)
+    out = model.loss(full, partial, generator=gen())
+    assert_close(out["recon"], base["recon"] / sigma**2)
+    assert_close(out["kl"], base["kl"])
+    # the ELBO is the Gaussian log-likelihood with that standard deviation, minus the KL
+    z = model.posterior(full)[0] + model.posterior(full)[1] * torch.randn(
+        full.num_nodes, model.latent_channels, generator=gen(), dtype=torch.float64
+    )
+    pos_hat = model.decode(z, partial)
+    log_lik = Normal(pos_hat, torch.full_like(pos_hat, sigma)).log_prob(full.pos).sum(-1)
+    log_lik = scatter(log_lik, full.batch, dim_size=full.num_graphs).mean()
+    assert_close(out["elbo"], log_lik - out["kl"])
+    with pytest.raises(ValueError, match="recon_sigma"):
+        CVAE(recon_sigma=0.0)
+    with pytest.raises(ValueError, match="recon_sigma"):
+        CVAE(recon_sigma="fitted")
+
+
+def test_learned_recon_sigma_is_a_trained_parameter():
+    full, partial, _, _ = toy()
+    model = small_cvae(recon_sigma="learned")
+    assert model.config["recon_sigma"] == "learned"
+    with torch.no_grad():
+        model.log_recon_sigma.fill_(math.log(0.5))
+    out = model.loss(full, partial, generator=gen())
+    fixed = small_cvae(recon_sigma=0.5).loss(full, partial, generator=gen())
+    nodes = full.num_nodes / full.num_graphs
+    # recon adds 3N log sigma (per graph), which keeps a learned sigma from growing forever
+    assert_close(out["recon"], fixed["recon"] + 3 * nodes * math.log(0.5))
+    assert_close(out["elbo"], fixed["elbo"])
+    out["loss"].backward()
+    assert model.log_recon_sigma.grad is not None and model.log_recon_sigma.grad != 0
+    model.reset_parameters()
+    assert model.log_recon_sigma.item() == 0.0
+
+
+def test_chain_start_places_unknown_nodes_between_base_and_goal():
+    model = small_cvae(start="chain", fix_anchors=True)
+    _, partial = robot_batch()
+    start = model._unpack(partial, "partial").chain_start()
+    for b, graph in enumerate(partial.to_data_list()):
+        nodes = slice(int(partial.ptr[b]), int(partial.ptr[b + 1]))
+        got, pos, known = start[nodes], graph.pos, graph.known_node
+        N = graph.num_nodes
+        n = (N - 4) // 2  # joints: 7 for the Panda, 6 for the UR10
+        assert_close(got[known], pos[known])  # anchors stay
+        for i in range(1, n):
+            t = i / n
+            p_i, q_i = 4 + 2 * (i - 1), 5 + 2 * (i - 1)
+            assert_close(got[p_i], (1 - t) * pos[0] + t * pos[N - 2])  # p0 -> pn
+            assert_close(got[q_i], (1 - t) * pos[3] + t * pos[N - 1])  # q0 -> qn
+    z = torch.zeros(partial.num_nodes, model.latent_channels, dtype=torch.float64)
+    assert not torch.allclose(model.decode(z, partial), small_cvae().decode(z, partial))
+
+
+def test_decoder_passes_reuse_the_decoder_on_its_own_output():
+    model = small_cvae(decoder_passes=2, fix_anchors=True)
+    _, partial = robot_batch()
+    z = torch.randn(partial.num_nodes, model.latent_channels, generator=gen(), dtype=torch.float64)
+    g = model._unpack(partial, "partial")
+    x = torch.cat([z, g.h], -1)
+    _, once = model.decoder(x, g.pos, g.edge_index, g.edge_feat, g.batch, fixed=g.known)
+    _, twice = model.decoder(x, once, g.edge_index, g.edge_feat, g.batch, fixed=g.known)
+    assert_close(model.decode(z, partial), twice)
+    assert not torch.allclose(once, twice)
+    assert sum(p.numel() for p in model.parameters()) == sum(
+        p.numel() for p in small_cvae(fix_anchors=True).parameters()
+    )
+
+
+def test_squared_distances_and_fixed_context_positions():
+    full, partial, _, _ = toy()
+    squared = small_cvae(squared_distances=True)
+    assert squared.encoder.edge_channels == 3  # [a, a^2, known]
+    g = squared._unpack(partial, "partial")
+    assert_close(g.edge_feat[:, 1], partial.edge_attr.view(-1).square())
+    plain = small_cvae(context_pos_updates=False)
+    for gnn in (plain.encoder, plain.prior_net):
+        assert all(not conv.update_pos for conv in gnn.convs)
+    assert all(conv.update_pos for conv in plain.decoder.convs)
+    for model in (squared, plain):
+        out = model.loss(full, partial, generator=gen())
+        out["loss"].backward()
+        missing = [n for n, p in model.named_parameters() if p.grad is None or not p.grad.any()]
+        assert not missing, missing
+
+
+def test_study_options_keep_the_model_exactly_e3_equivariant():
+    model = small_cvae(
+        "egnn",
+        layer_options={"coord_init_gain": 1.0},
+        mixture="graph",
+        recon_sigma=0.1,
+        start="chain",
+        decoder_passes=2,
+        squared_distances=True,
+        context_pos_updates=False,
+        fix_anchors=True,
+    )
+    full, partial = robot_batch()
+    z = torch.randn(full.num_nodes, model.latent_channels, generator=gen(9), dtype=torch.float64)
+    fn, kinds = cvae_outputs(model, full, partial, z)
+    assert_equivariant(fn, (full.pos, partial.pos), kinds, atol=1e-9, rtol=1e-9, num_trials=2)
+
+
+def test_study_options_reject_bad_values():
+    for option, value in (
+        ("mixture", "edge"),
+        ("start", "random"),
+        ("decoder_passes", 0),
+        ("squared_distances", 1),
+        ("context_pos_updates", "no"),
+    ):
+        with pytest.raises(ValueError, match=option):
+            CVAE(**{option: value})

@@ -151,12 +151,17 @@ class CVAE(nn.Module):
 
     **Loss** (:meth:`loss`, per batch of B graphs, all terms in nats):
 
-    * ``recon`` = mean over graphs of :math:`\tfrac12 \sum_i w_i \lVert \hat p_i - p_i\rVert^2`
-      (a per-graph sum over nodes and coordinates; :math:`w_i` = ``anchor_weight`` for the
-      partial graph's known nodes, 1 for the rest), decoded from one :math:`z \sim q`;
-    * ``kl`` = mean over graphs of :math:`\sum_i \widehat{KL}_i`, the Monte Carlo estimate
-      :math:`\frac1S \sum_s \log q(z^s_i \mid G) - \log p(z^s_i \mid \tilde G)` with
-      ``kl_samples`` = S reparameterised draws (the first one is the decoded z);
+    * ``recon`` = mean over graphs of :math:`\tfrac{1}{2\sigma^2} \sum_i w_i \lVert \hat p_i
+      - p_i\rVert^2` (a per-graph sum over nodes and coordinates; :math:`w_i` =
+      ``anchor_weight`` for the partial graph's known nodes, 1 for the rest; :math:`\sigma` =
+      ``recon_sigma``, plus :math:`3N \log\sigma` when it is learned), decoded from one
+      :math:`z \sim q`;
+    * ``kl`` = mean over graphs of the Monte Carlo estimate :math:`\frac1S \sum_s \log
+      q(z^s \mid G) - \log p(z^s \mid \tilde G)` with ``kl_samples`` = S reparameterised
+      draws (the first one is the decoded z): with ``mixture="node"`` the prior density is
+      the product over nodes of their own mixtures, with ``"graph"`` the single mixture
+      :math:`\sum_k \pi_k \prod_i \mathcal N(z_i; \mu_{ik}, \sigma_{ik}^2)` over the whole
+      graph;
     * ``pose`` (only with ``pose_weight`` > 0) = mean over graphs of :math:`\tfrac12 \lVert
       t(\hat q) - t_{goal} \rVert^2`, the squared end-effector position error (metres) of the
       joint angles :math:`\hat q` recovered from the decoded positions
@@ -167,11 +172,11 @@ class CVAE(nn.Module):
       term is ``kl``, or with
       ``free_bits`` = :math:`\lambda > 0`, :math:`\max(\bar{KL}, \lambda)` times the mean node
       count, :math:`\bar{KL}` being the KL per node averaged over the batch;
-    * ``elbo`` = :math:`-\frac1B\sum_g \big[\tfrac12 \sum_{i \in g} \lVert \hat p_i - p_i
-      \rVert^2 + \tfrac{3 N_g}{2}\log 2\pi + \widehat{KL}_g\big]`: the single-sample estimate
-      of the evidence lower bound per graph under the unit-variance Gaussian likelihood,
-      constants included, unweighted (independent of ``beta``, ``free_bits``,
-      ``anchor_weight``).
+    * ``elbo`` = :math:`-\frac1B\sum_g \big[\tfrac{1}{2\sigma^2} \sum_{i \in g} \lVert \hat
+      p_i - p_i \rVert^2 + 3 N_g (\tfrac12\log 2\pi + \log\sigma) + \widehat{KL}_g\big]`:
+      the single-sample estimate of the evidence lower bound per graph under the Gaussian
+      likelihood of standard deviation :math:`\sigma` (1 m in the paper), constants included,
+      unweighted (independent of ``beta``, ``free_bits``, ``anchor_weight``).
 
     Args:
         arch (str): layer name in :data:`ggik.nn.LAYERS`. (default: ``"egnn"``)
@@ -199,6 +204,29 @@ class CVAE(nn.Module):
             (default: ``None``)
         pose_weight (float): weight of the ``pose`` term in ``loss`` (0: off; needs the
             robots, see :meth:`loss`). (default: 10.0)
+        mixture (str): how a prior draw picks its mixture component: ``"node"``, each node
+            its own (the paper's prior), or ``"graph"``, one component for all nodes of a
+            graph, with weights pooled (mean of the nodes' logits) over the graph, so that a
+            sample's nodes come from one mode, e.g. one branch of the IK solutions.
+            (default: ``"node"``)
+        recon_sigma (float or ``"learned"``): :math:`\sigma`, the standard deviation in
+            metres of the Gaussian likelihood of the decoded positions; ``"learned"``: a
+            parameter (starting at 1 m). (default: 1.0)
+        start (str): where the decoder starts the partial graph's unknown nodes:
+            ``"origin"`` (:math:`p_0`, the paper's), or ``"chain"``, the node of frame i of n
+            at i/n of the way from the base anchor to the goal anchor (:math:`p_0 \to p_n`
+            for :math:`p_i`, :math:`q_0 \to q_n` for :math:`q_i`; equivariant).
+            (default: ``"origin"``)
+        decoder_passes (int): the decoder runs this many times with the same weights, each
+            pass starting from the positions the previous one decoded. (default: 1)
+        squared_distances (bool): the GNNs also see the square of ``edge_attr``, so that a
+            layer's first linear map can form the residual :math:`d_{ij}^2 - a_{ij}^2` of a
+            known distance :math:`a_{ij}` from the current squared distance. (default:
+            ``False``)
+        context_pos_updates (bool): the encoder and the prior move positions between their
+            layers like the decoder; ``False``: their positions stay as given (only distances
+            enter, no coordinate networks are built), which makes a training step cheaper.
+            (default: ``True``)
 
     The defaults are the CPU training model, sized to learn in about 15 minutes on 2 cores: 3
     EGNN layers of width 32, L = 16, K = 16, free bits 0.25, pinned anchors and the pose term
