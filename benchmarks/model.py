@@ -1,16 +1,19 @@
 """Speed of the EGNN CVAE at the default and the paper size, beside the original implementation.
 
-    python benchmarks/model.py [--sizes default paper w128 w64] [--steps 5] [--threads N] [--seed 0]
+    python benchmarks/model.py [--sizes train default paper w128 w64] [--steps 5] [--threads N]
+        [--seed 0]
 
-Sizes: "default" is ``CVAE()``, the CPU training model (3 layers of width 32, free bits,
+Sizes: "train" is the step of the default training run: ``CVAE()`` on the robot and batch
+size of ``GGIKDataModule()`` (conf/data/default.yaml), with its pose term. "default" is
+``CVAE()``, the CPU training model (3 layers of width 32, free bits,
 pinned anchors and the pose term; its training step here includes the pose term), "paper"
 ``CVAE(**PAPER_CONFIG)`` (5 x 128, the paper's objective); "w128" and "w64" are 3 layers of
 width 128 and 64 with the paper's objective, w128 being the size the speed targets below are
 about (benchmarks/train_throughput.py times the exact training step of the configs). Per size,
-on Panda (7 joints, N = 18 nodes, E = 306 edges per graph):
+on Panda (7 joints, N = 18 nodes, E = 306 edges per graph; "train" on its own robot):
 
 * training step: forward + loss + backward + AdamW (fused, as the training configs use it) on a
-  batch of 128 problems (graphs built once, outside the timing);
+  batch of 128 problems ("train": the training batch; graphs built once, outside the timing);
 * sampling 32 solutions for 1 goal and for 100 goals: ``CVAE.sample`` alone, and end to end
   (partial graphs from the goals, sampling, joint recovery, FK and pose errors: what the
   original's figures include);
@@ -51,6 +54,7 @@ from ggik.models.inference import sample_joints, score_joints
 PLAIN = {"free_bits": 0.0, "fix_anchors": False, "pose_weight": 0.0}
 SIZES = {
     "default": {},
+    "train": {},
     "paper": PAPER_CONFIG,
     "w128": {"hidden_channels": 128, **PLAIN},
     "w64": {"hidden_channels": 64, **PLAIN},
@@ -86,11 +90,22 @@ def matmul_peak(n: int = 2048, repeats: int = 10) -> float:
     return 2 * n**3 / median_time(lambda: torch.mm(a, b), repeats, warmup=3) / 1e9
 
 
-def bench(size: str, robot, steps: int, seed: int) -> dict:
+def train_data() -> tuple[str, int]:
+    """(robot, batch size) of the default training run: ``GGIKDataModule()``'s defaults, which
+    conf/data/default.yaml states (the first robot when there are several)."""
+    from ggik._options import signature_defaults
+    from ggik.data import GGIKDataModule
+
+    data = signature_defaults(GGIKDataModule)
+    robot = data["robots"][0] if isinstance(data["robots"], list | tuple) else data["robots"]
+    return robot, int(data["batch_size"])
+
+
+def bench(size: str, robot, steps: int, seed: int, batch: int = 128) -> dict:
     torch.manual_seed(seed)
     model = CVAE(arch="egnn", **SIZES[size])
     gen = torch.Generator().manual_seed(seed)
-    full, partial = problem_graphs(robot, robot.sample(128, generator=gen))
+    full, partial = problem_graphs(robot, robot.sample(batch, generator=gen))
     optim = torch.optim.AdamW(model.parameters(), lr=3e-4, fused=True)  # as conf/optim trains
 
     def forward_backward():
@@ -143,6 +158,7 @@ def bench(size: str, robot, steps: int, seed: int) -> dict:
         hundred_flops = count_flops(lambda: model.sample(hundred, 32, generator=gen))
     return {
         "params": sum(p.numel() for p in model.parameters()),
+        "batch": batch,
         "peak": peak,
         "train_ratio": train_ratio,
         "train_s": train_s,
@@ -186,7 +202,14 @@ def main() -> None:
     )
     print("# EGNN CVAE on Panda. train: batch 128; sample: 32 samples; e2e adds graph building,")
     print("# joint recovery, FK and pose errors; cpu = process CPU time (~threads x wall if idle)")
-    results = {size: bench(size, robot, args.steps, args.seed) for size in args.sizes}
+    results = {}
+    for size in args.sizes:
+        if size == "train":  # the exact model, robot and batch of the default training run
+            name, batch = train_data()
+            results[size] = bench(size, ggik.load_robot(name), args.steps, args.seed, batch)
+            results[size]["data"] = f"{name}, batch {batch}"
+        else:
+            results[size] = bench(size, robot, args.steps, args.seed)
 
     def rate(r, flops, secs):
         return r[flops] / r[secs]
@@ -195,7 +218,7 @@ def main() -> None:
         ("parameters", lambda r: f"{r['params']:,}", None),
         ("train step, wall ms", lambda r: f"{1e3 * r['train_s']:.0f}", ORIGINAL["train_s"] * 1e3),
         ("train step, cpu ms", lambda r: f"{1e3 * r['train_cpu_s']:.0f}", None),
-        ("graphs/s", lambda r: f"{128 / r['train_s']:.0f}", 128 / ORIGINAL["train_s"]),
+        ("graphs/s", lambda r: f"{r['batch'] / r['train_s']:.0f}", 128 / ORIGINAL["train_s"]),
         ("train GFLOP (matmul)", lambda r: f"{r['train_gflops']:.1f}", None),
         ("train GFLOP/s", lambda r: f"{rate(r, 'train_gflops', 'train_s'):.1f}", None),
         ("fp32 matmul peak GFLOP/s", lambda r: f"{r['peak']:.1f}", None),
@@ -246,6 +269,13 @@ def main() -> None:
         met = r["train_ratio"] >= 1 / 3
         scope = "target" if size in ("w128", "paper") else "no target, for comparison"
         print(f"# {scope}: train rate >= peak / 3 at {size} size: {'met' if met else 'MISSED'}")
+    if "train" in results:
+        r = results["train"]
+        met = r["train_ratio"] >= 0.4
+        print(
+            f"# goal: the default training step ({r['data']}) at >= 0.4 of the matmul peak: "
+            f"{r['train_ratio']:.2f} ({'met' if met else 'MISSED'})"
+        )
 
 
 if __name__ == "__main__":
