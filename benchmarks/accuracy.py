@@ -55,6 +55,12 @@ VARIANTS: dict[str, list[str]] = {
     "width64": ["model.hidden_channels=64"],
     "batch64": ["data.batch_size=64"],
     "lr4e-3": ["optim.optimizer.lr=4e-3"],
+    "chain_p2": ["model.start=chain", "model.decoder_passes=2"],
+    "chain_p3": ["model.start=chain", "model.decoder_passes=3"],
+    "p2g": ["model.decoder_passes=2", "model.mixture=graph"],
+    "p2gc": ["model.decoder_passes=2", "model.mixture=graph", "model.start=chain"],
+    "p2g_sq": ["model.decoder_passes=2", "model.mixture=graph", "model.squared_distances=true"],
+    "p2g_nc": ["model.decoder_passes=2", "model.mixture=graph", "model.context_pos_updates=false"],
 }
 
 METRICS = {

@@ -15,6 +15,12 @@ sample_seed: 0           # seeds the model's sampling and the ELBO's Monte Carlo
 refine: true             # also refine every sample: success at 1 mm / 0.1 deg, diversity
 elbo: true               # test ELBO (the model's `elbo`, mean over the problems)
 elbo_batch_size: 64
+# The original implementation's protocol, reported beside the plain one as 'ggik, ranked' rows:
+# draw oversample x num_samples samples, keep the num_samples of smallest SE(3) error, drop the
+# samples above the trim_quantile quantile of position or rotation error (over all robots).
+# The authors' figures: oversample=4 trim_quantile=0.99. 1 and null: plain protocol only.
+oversample: 1
+trim_quantile: null
 distinct_threshold_rad: 0.1   # solutions closer than this (wrapped joint-space norm) count once
 goals_per_pass: 64       # goals per model pass (x num_samples graphs): bounds memory
 device: auto             # auto | cpu | cuda | cuda:N

@@ -110,6 +110,25 @@ def test_loss_matches_an_independent_oracle(arch):
     assert_close(out["loss"], recon.mean() + beta * kl.mean())
 
 
+def test_paper_objective_is_known_plus_ten_times_unknown_squared_errors():
+    """CVAE(**PAPER_CONFIG)'s loss per graph: sum_known |p^ - p|^2 + 10 sum_unknown |p^ - p|^2
+    + KL, as the original implementation trains (no 1/2, beta 1, no free bits)."""
+    config = {k: v for k, v in PAPER_CONFIG.items() if k not in ("hidden_channels", "num_layers")}
+    model = small_cvae(**config)
+    full, partial, _, _ = toy()
+    out = model.loss(full, partial, generator=gen(2))
+    eps = torch.randn((1, full.num_nodes, model.latent_channels), generator=gen(2),
+                      dtype=torch.float64)  # fmt: skip
+    mu_q, sigma_q = model.posterior(full)
+    pos_hat = model.decode(mu_q + sigma_q * eps[0], partial)
+    sse = (pos_hat - full.pos).square().sum(-1)
+    weight = torch.where(partial.known_node, 1.0, 10.0)
+    B = full.num_graphs
+    recon = scatter(weight * sse, full.batch, dim_size=B, reduce="sum").mean()
+    assert_close(out["recon"], recon)
+    assert_close(out["loss"], recon + out["kl"])
+
+
 def test_loss_options():
     full, partial, _, _ = toy()
     base = small_cvae().loss(full, partial, generator=gen())
@@ -331,12 +350,9 @@ def test_default_and_paper_models():
     # the paper's: 5 x 128 and its plain ELBO
     assert (paper.hidden_channels, paper.num_layers) == (128, 5)
     assert (paper.free_bits, paper.fix_anchors, paper.pose_weight) == (0.0, False, 0.0)
-    assert (paper.mixture, paper.recon_sigma, paper.start, paper.decoder_passes) == (
-        "node",
-        1.0,
-        "origin",
-        1,
-    )
+    assert (paper.mixture, paper.start, paper.decoder_passes) == ("node", "origin", 1)
+    # the original implementation's reconstruction weights: 1 known, 10 unknown, no 1/2
+    assert paper.anchor_weight == 0.1 and 0.5 / paper.recon_sigma**2 == pytest.approx(10.0)
     for model in (default, paper):
         assert (model.latent_channels, model.num_components) == (16, 16)
     n_default = sum(p.numel() for p in default.parameters())

@@ -159,3 +159,98 @@ def test_several_checkpoints_give_table_ii_and_summary_gathers_runs(tmp_path, ca
     assert summary_main([str(tmp_path / "multi")]) == 0
     table = (tmp_path / "multi" / "table_ii.md").read_text()
     assert sum(line.startswith("| egnn") for line in table.splitlines()) == 3
+
+
+def _random_poses(n, gen, angle=None):
+    """(n, 4, 4) float64 poses: random axes, angles uniform in [0, pi) or exactly ``angle``."""
+    axis = torch.randn(n, 3, generator=gen, dtype=torch.float64)
+    axis = axis / axis.norm(dim=-1, keepdim=True)
+    theta = (
+        torch.rand(n, 1, generator=gen, dtype=torch.float64) * math.pi
+        if angle is None
+        else torch.full((n, 1), angle, dtype=torch.float64)
+    )
+    K = torch.zeros(n, 3, 3, dtype=torch.float64)
+    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -axis[:, 2], axis[:, 1], -axis[:, 0]
+    K = K - K.transpose(1, 2)
+    s, c = torch.sin(theta)[..., None], torch.cos(theta)[..., None]
+    T = torch.eye(4, dtype=torch.float64).repeat(n, 1, 1)
+    T[:, :3, :3] = torch.eye(3, dtype=torch.float64) + s * K + (1 - c) * K @ K
+    T[:, :3, 3] = torch.randn(n, 3, generator=gen, dtype=torch.float64)
+    return T
+
+
+@pytest.mark.parametrize("angle", [None, 1e-7, 1e-3, math.pi - 1e-9])
+def test_se3_error_is_the_norm_of_pinocchios_log6(angle):
+    pin = pytest.importorskip("pinocchio")
+    from ggik.metrics import se3_error
+
+    gen = torch.Generator().manual_seed(3)
+    A = _random_poses(200, gen)
+    B = A @ _random_poses(200, gen, angle)
+    ours = se3_error(A, B)
+    ref = [
+        np.linalg.norm(pin.log6(pin.SE3(a).inverse() * pin.SE3(b)).vector)
+        for a, b in zip(A.numpy(), B.numpy(), strict=True)
+    ]
+    tol = 1e-4 if angle is not None and angle > 3 else 1e-9  # the axis is ill-posed near pi
+    np.testing.assert_allclose(ours.numpy(), ref, rtol=0, atol=tol)
+    assert float(se3_error(A, A).abs().max()) < 1e-12
+    # broadcasts one goal against many poses
+    assert se3_error(A[:5].unsqueeze(0), B[:1].unsqueeze(1)).shape == (1, 5)
+
+
+def test_ranked_protocol_trims_over_all_robots_like_a_table_script():
+    from ggik.evaluate import ranked_protocol
+    from ggik.evaluate.protocol import RobotResult
+
+    gen = torch.Generator().manual_seed(0)
+    results = []
+    for name in ("a", "b"):
+        r = RobotResult(name, 6, 5, {}, {}, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
+        r.errors["ranked_pos_mm"] = torch.rand(6, 5, generator=gen, dtype=torch.float64) * 10
+        r.errors["ranked_rot_deg"] = torch.rand(6, 5, generator=gen, dtype=torch.float64)
+        results.append(r)
+    results[1].errors["ranked_pos_mm"][2, 3] = 1e4  # one outlier of one robot
+    ranked_protocol(results, 0.9)
+    # oracle: thresholds over the samples of both robots, then per-problem stats of the rest
+    pos = np.concatenate([r.errors["ranked_pos_mm"].numpy().ravel() for r in results])
+    rot = np.concatenate([r.errors["ranked_rot_deg"].numpy().ravel() for r in results])
+    qp, qr = np.quantile(pos, 0.9), np.quantile(rot, 0.9)
+    for r in results:
+        p, o = r.errors["ranked_pos_mm"].numpy(), r.errors["ranked_rot_deg"].numpy()
+        keep = (p <= qp) & (o <= qr)
+        rows = [e[k] for e, k in zip(p, keep, strict=True) if k.any()]
+        means = np.mean([e.mean() for e in rows])
+        q1 = np.mean([np.quantile(e, 0.25) for e in rows])
+        maxima = np.mean([e.max() for e in rows])
+        assert r.ranked_pos_mm["mean"] == pytest.approx(means, abs=1e-12)
+        assert r.ranked_pos_mm["q1"] == pytest.approx(q1, abs=1e-12)
+        assert r.ranked_pos_mm["max"] == pytest.approx(maxima, abs=1e-12)
+        assert r.ranked_kept == pytest.approx(keep.mean())
+        assert r.trim_quantile == 0.9
+    assert results[1].ranked_pos_mm["max"] < 10  # the outlier is gone
+    ranked_protocol(results, None)  # no trimming: every sample counts
+    assert results[1].ranked_pos_mm["max"] > 1e3 / 6 and results[1].ranked_kept == 1.0
+
+
+def test_oversampled_protocol_keeps_the_plain_rows_and_ranks_by_se3_error(two_robots):
+    problems = ProblemSet(two_robots, 3, seed=1, split="test", cache_dir=False)
+    solver = IKSolver(OracleCVAE(two_robots, noise=2e-2))
+    plain = evaluate(solver, problems, num_samples=4, refine=False)
+    both = evaluate(solver, problems, num_samples=4, refine=False, oversample=3)
+    for p, b in zip(plain, both, strict=True):
+        assert p.pos_mm == b.pos_mm and p.rot_deg == b.rot_deg  # plain figures unchanged
+        assert not p.ranked_pos_mm and b.oversample == 3
+        assert b.errors["ranked_pos_mm"].shape == (3, 4)
+        # the best 4 of 12 are no worse on average than 4 plain draws of the same sampler
+        assert b.ranked_pos_mm["mean"] <= p.pos_mm["mean"]
+        assert b.ranked_kept == 1.0
+    md = table_i_markdown(both)
+    assert "best 4 of 12 by SE(3) error" in md and re.search(r"\| ur10 +\| ggik, ranked ", md)
+    s = summarize(both)
+    assert s["protocol"] == "best 4 of 12 by SE(3) error" and "ranked_pos_mm_mean" in s
+    with pytest.raises(ValueError, match="trim_quantile"):
+        evaluate(solver, problems, num_samples=4, refine=False, trim_quantile=1.5)
+    with pytest.raises(ValueError, match="oversample"):
+        evaluate(solver, problems, num_samples=4, refine=False, oversample=0)

@@ -117,6 +117,14 @@ def run(cfg, output_dir: Path | None = None) -> list[dict]:
     num_samples, sample_seed = int_setting(cfg, "num_samples"), int_setting(cfg, "sample_seed")
     goals_per_pass = int_setting(cfg, "goals_per_pass")
     threshold = float_setting(cfg, "distinct_threshold_rad")
+    oversample = int_setting(cfg, "oversample")
+    if oversample < 1:
+        raise ValueError(f"oversample must be >= 1, got {oversample}")
+    trim = cfg.get("trim_quantile")
+    if trim is not None:
+        trim = float_setting(cfg, "trim_quantile")
+        if not 0.0 < trim < 1.0:
+            raise ValueError(f"trim_quantile must be in (0, 1) or null, got {trim}")
     if num_problems < len(robots):
         raise ValueError(f"num_problems={num_problems} is fewer than the {len(robots)} robots")
     per_robot = num_problems // len(robots)
@@ -146,6 +154,8 @@ def run(cfg, output_dir: Path | None = None) -> list[dict]:
             distinct_threshold_rad=threshold,
             goals_per_pass=goals_per_pass,
             progress=bool(cfg.progress),
+            oversample=oversample,
+            trim_quantile=trim,
         )
         elbo = None
         if cfg.elbo:

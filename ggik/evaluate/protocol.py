@@ -7,6 +7,14 @@ trimmed. Quartiles interpolate linearly between order statistics (``torch.quanti
 default, as numpy's). Success: the share of problems with at least one sample within 1 cm and
 1° (raw) and, after :func:`ggik.solve.refine` of every sample, within 1 mm and 0.1°.
 
+The original implementation's protocol (an option, reported beside the plain one): draw
+``oversample`` × ``num_samples`` samples per problem, keep the ``num_samples`` with the smallest
+SE(3) pose error ‖log(T⁻¹ T_goal)‖ (:func:`ggik.metrics.se3_error`), then drop every kept sample
+whose position error, or whose rotation error, lies above the ``trim_quantile`` quantile of
+that error over all kept samples of all robots of the evaluation, and take the same statistics
+over what is left (:func:`ranked_protocol`). The authors' evaluation of their five-robot model
+used ``oversample = 4`` and ``trim_quantile = 0.99``.
+
 Diversity (per problem, then averaged over problems):
 
 - ``mean_pairwise_rad``: mean over pairs of solutions of the joint-space distance
@@ -19,6 +27,7 @@ Diversity (per problem, then averaged over problems):
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
@@ -30,6 +39,7 @@ from ..metrics import (
     RAD_TO_DEG,
     greedy_distinct,
     is_success,
+    se3_error,
     wrapped_distances,
 )
 from ..solve.refine import refine as refine_configurations
@@ -46,6 +56,8 @@ __all__ = [
     "count_distinct",
     "evaluate_robot",
     "evaluate",
+    "ranked_protocol",
+    "protocol_name",
     "test_elbo",
     "summarize",
 ]
@@ -119,12 +131,19 @@ class RobotResult:
     distinct_refined: float = float("nan")
     refine_time_per_goal_s: float = float("nan")
     distinct_threshold_rad: float = 0.1
+    # the original implementation's protocol (see the module docstring); empty when not asked
+    oversample: int = 1
+    trim_quantile: float | None = None
+    ranked_pos_mm: dict = field(default_factory=dict)
+    ranked_rot_deg: dict = field(default_factory=dict)
+    ranked_kept: float = float("nan")  # share of the kept samples left after trimming
     # per-sample errors (P, S) for pictures; not written to tables
     errors: dict = field(default_factory=dict, repr=False)
 
     def as_row(self) -> dict:
         row = {k: v for k, v in asdict(self).items() if k != "errors"}
-        for group in ("pos_mm", "rot_deg", "refined_pos_mm", "refined_rot_deg"):
+        for group in ("pos_mm", "rot_deg", "refined_pos_mm", "refined_rot_deg", "ranked_pos_mm",
+                      "ranked_rot_deg"):  # fmt: skip
             for stat, value in row.pop(group).items():
                 row[f"{group}_{stat}"] = value
         return row
@@ -133,6 +152,53 @@ class RobotResult:
 def _stats_dict(err: torch.Tensor, scale: float) -> dict:
     values = per_problem_stats(err.double() * scale).mean(0)
     return {name: float(v) for name, v in zip(STATS, values, strict=True)}
+
+
+def _masked_stats_dict(err: torch.Tensor, keep: torch.Tensor, scale: float) -> dict:
+    """Like :func:`_stats_dict` over the kept samples of each problem only (problems with
+    none left are left out, as a group-by over the remaining samples would)."""
+    err = err.double() * scale
+    rows = [e[k] for e, k in zip(err, keep, strict=True) if bool(k.any())]
+    if not rows:
+        return {name: float("nan") for name in STATS}
+    stats = torch.stack([per_problem_stats(r.unsqueeze(0))[0] for r in rows]).mean(0)
+    return {name: float(v) for name, v in zip(STATS, stats, strict=True)}
+
+
+def protocol_name(num_samples: int, oversample: int, trim_quantile: float | None) -> str:
+    """How the ranked figures were made, as written in tables and summaries."""
+    parts = []
+    if oversample > 1:
+        parts.append(f"best {num_samples} of {oversample * num_samples} by SE(3) error")
+    else:
+        parts.append(f"{num_samples} samples")
+    if trim_quantile is not None:
+        parts.append(f"samples above the q{trim_quantile:g} error quantile dropped")
+    return ", ".join(parts)
+
+
+def ranked_protocol(results: Sequence[RobotResult], trim_quantile: float | None) -> None:
+    """Fill ``ranked_pos_mm`` / ``ranked_rot_deg`` of every result from its ranked samples
+    (``errors["ranked_pos_mm"]``, ``errors["ranked_rot_deg"]``, (P, S)): drop the samples whose
+    position error, or rotation error, exceeds the ``trim_quantile`` quantile of that error over
+    all ranked samples of all ``results`` (None: drop nothing), then average each problem's
+    mean, min, max, Q1, Q3 over the problems."""
+    if not results:
+        return
+    limits = {}
+    for key in ("ranked_pos_mm", "ranked_rot_deg"):
+        if trim_quantile is None:
+            limits[key] = math.inf
+        else:
+            flat = torch.cat([r.errors[key].double().reshape(-1) for r in results])
+            limits[key] = float(torch.quantile(flat, trim_quantile))
+    for r in results:
+        pos, rot = r.errors["ranked_pos_mm"], r.errors["ranked_rot_deg"]
+        keep = (pos <= limits["ranked_pos_mm"]) & (rot <= limits["ranked_rot_deg"])
+        r.trim_quantile = trim_quantile
+        r.ranked_pos_mm = _masked_stats_dict(pos, keep, 1.0)
+        r.ranked_rot_deg = _masked_stats_dict(rot, keep, 1.0)
+        r.ranked_kept = float(keep.double().mean())
 
 
 def _nanmean(x: torch.Tensor) -> float:
@@ -150,6 +216,8 @@ def evaluate_robot(
     distinct_threshold_rad: float = 0.1,
     goals_per_pass: int = 64,
     progress=None,
+    oversample: int = 1,
+    ranked: bool = False,
 ) -> RobotResult:
     """Table I figures for one robot's problems.
 
@@ -161,6 +229,12 @@ def evaluate_robot(
             ``goals_per_pass`` goals; with the model's common random numbers a goal's samples
             then do not depend on the pass size or on the other goals).
         progress: a callable ``progress(done_goals)`` or None.
+        oversample: with ``ranked``, draw ``oversample * num_samples`` further samples per
+            problem (their own seeded stream) and keep the ``num_samples`` of smallest SE(3)
+            error as ``errors["ranked_pos_mm"]`` / ``["ranked_rot_deg"]`` (with 1: the plain
+            samples themselves); :func:`ranked_protocol` turns them into figures. The plain
+            figures are the same with or without it.
+        ranked: record the ranked samples (see ``oversample``).
     """
     from ..data.problems import make_generator
 
@@ -221,6 +295,25 @@ def evaluate_robot(
         result.errors["refined_rot_deg"] = (rrot * RAD_TO_DEG).cpu()
         result.errors["refined_q"] = res.q.cpu()
     result.errors["q"] = q.cpu()
+    if ranked:
+        if oversample < 1:
+            raise ValueError(f"oversample must be >= 1, got {oversample}")
+        result.oversample = oversample
+        if oversample == 1:
+            rpos, rrot = pos, rot
+        else:
+            rpos, rrot = [], []
+            for lo in range(0, P, goals_per_pass):
+                chunk = T_goal[lo : lo + goals_per_pass]
+                gen = make_generator(seed, "evaluate-oversample", robot.name, device=device)
+                sol = solver.solve(robot, chunk, num_samples=oversample * num_samples, generator=gen)
+                order = se3_error(sol.T_ee, chunk.to(sol.T_ee).unsqueeze(1)).argsort(-1)
+                best = order[:, :num_samples]
+                rpos.append(sol.position_error.gather(1, best))
+                rrot.append(sol.rotation_error.gather(1, best))
+            rpos, rrot = torch.cat(rpos), torch.cat(rrot)
+        result.errors["ranked_pos_mm"] = (rpos.double() * M_TO_MM).cpu()
+        result.errors["ranked_rot_deg"] = (rrot.double() * RAD_TO_DEG).cpu()
     return result
 
 
@@ -233,9 +326,19 @@ def evaluate(
     distinct_threshold_rad: float = 0.1,
     goals_per_pass: int = 64,
     progress: bool = False,
+    oversample: int = 1,
+    trim_quantile: float | None = None,
 ) -> list[RobotResult]:
     """Table I figures for every robot of a :class:`ggik.data.ProblemSet` (or any iterable of
-    ``(robot, q, T_goal)`` triples)."""
+    ``(robot, q, T_goal)`` triples).
+
+    ``oversample`` > 1 or a ``trim_quantile`` in (0, 1) also gives the figures of the original
+    implementation's protocol (module docstring) as ``ranked_pos_mm`` / ``ranked_rot_deg``."""
+    if isinstance(oversample, bool) or not isinstance(oversample, int) or oversample < 1:
+        raise ValueError(f"oversample must be an integer >= 1, got {oversample!r}")
+    if trim_quantile is not None and not 0.0 < float(trim_quantile) < 1.0:
+        raise ValueError(f"trim_quantile must be in (0, 1) or null, got {trim_quantile!r}")
+    ranked = oversample > 1 or trim_quantile is not None
     results = []
     for robot, _, T_goal in problems:
         bar = None
@@ -255,10 +358,14 @@ def evaluate(
                 distinct_threshold_rad=distinct_threshold_rad,
                 goals_per_pass=goals_per_pass,
                 progress=callback,
+                oversample=oversample,
+                ranked=ranked,
             )
         )
         if bar is not None:
             bar.close()
+    if ranked:
+        ranked_protocol(results, None if trim_quantile is None else float(trim_quantile))
     return results
 
 
@@ -318,4 +425,11 @@ def summarize(results: Sequence[RobotResult]) -> dict:
         "refine_time_per_goal_s",
     ):
         out[key] = avg(lambda r, k=key: getattr(r, k))
+    if results and all(r.ranked_pos_mm for r in results):
+        out["protocol"] = protocol_name(
+            results[0].num_samples, results[0].oversample, results[0].trim_quantile
+        )
+        for stat in STATS:
+            out[f"ranked_pos_mm_{stat}"] = avg(lambda r, s=stat: r.ranked_pos_mm[s])
+            out[f"ranked_rot_deg_{stat}"] = avg(lambda r, s=stat: r.ranked_rot_deg[s])
     return out

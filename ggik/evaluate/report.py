@@ -7,7 +7,7 @@ import math
 from collections.abc import Sequence
 from pathlib import Path
 
-from .protocol import PAPER_TABLE_I, PAPER_TABLE_II, STATS, RobotResult
+from .protocol import PAPER_TABLE_I, PAPER_TABLE_II, STATS, RobotResult, protocol_name
 
 __all__ = [
     "markdown_table",
@@ -84,6 +84,13 @@ def table_i_markdown(results: Sequence[RobotResult]) -> str:
             + [_fmt(r.rot_deg[s], 2) for s in STATS]
             + [_pct(r.success_raw), _pct(r.within_limits)]
         )
+        if r.ranked_pos_mm:
+            rows.append(
+                [r.robot, "ggik, ranked"]
+                + [_fmt(r.ranked_pos_mm[s]) for s in STATS]
+                + [_fmt(r.ranked_rot_deg[s], 2) for s in STATS]
+                + ["–", "–"]
+            )
         paper = PAPER_TABLE_I.get(r.robot)
         if paper:
             rows.append(
@@ -98,6 +105,14 @@ def table_i_markdown(results: Sequence[RobotResult]) -> str:
         f"mean over problems of each problem's mean, min, max, Q1, Q3 (no trimming); "
         f"{', '.join(f'{r.robot} {r.num_problems}' for r in results)} problems"
     )
+    ranked = [r for r in results if r.ranked_pos_mm]
+    if ranked:
+        r0 = ranked[0]
+        kept = ", ".join(f"{r.robot} {_pct(r.ranked_kept)}" for r in ranked)
+        title += (
+            f". Rows 'ggik, ranked': the original implementation's protocol, "
+            f"{protocol_name(r0.num_samples, r0.oversample, r0.trim_quantile)} (kept: {kept})"
+        )
     parts = [title, "", markdown_table(headers, rows)]
     if any(r.refined for r in results):
         thr = results[0].distinct_threshold_rad

@@ -25,19 +25,22 @@ STARTS = ("origin", "chain")
 _HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
 
 #: the paper's model and objective (Limoyo, Maric et al.): ``CVAE(**PAPER_CONFIG)``. Its size
-#: (5 GNN layers of width 128, L = 16, K = 16), the plain ELBO (no free bits, no pose term),
-#: a decoder that moves every node, and the newer options at the values that reproduce the
-#: paper's model. ``conf/model/paper.yaml`` states the same (tested).
+#: (5 GNN layers of width 128, L = 16, K = 16), a decoder that moves every node, and the
+#: original implementation's objective: per graph Σ_known ‖p̂ − p‖² + 10 Σ_unknown ‖p̂ − p‖²
+#: plus the KL (β = 1, no free bits, no pose term), i.e. ``anchor_weight`` 0.1 and
+#: ``recon_sigma`` = 1/√20 ≈ 0.224 m (½ / σ² = 10). The newer options are at the values of
+#: the paper's model. ``conf/model/paper.yaml`` states the same (tested).
 PAPER_CONFIG: dict = {
     "hidden_channels": 128,
     "num_layers": 5,
     "latent_channels": 16,
     "num_components": 16,
     "free_bits": 0.0,
+    "anchor_weight": 0.1,
     "fix_anchors": False,
     "pose_weight": 0.0,
     "mixture": "node",
-    "recon_sigma": 1.0,
+    "recon_sigma": 1.0 / math.sqrt(20.0),
     "start": "origin",
     "decoder_passes": 1,
 }
