@@ -61,9 +61,13 @@ def se3_error(T_a: torch.Tensor, T_b: torch.Tensor) -> torch.Tensor:
     theta = rotation_error(T_a, T_b)
     R, t, theta = torch.broadcast_tensors(R, t.unsqueeze(-1), theta[..., None, None])
     t, theta = t[..., 0], theta[..., 0, 0]
-    w = torch.stack(
-        [R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]], -1
-    ) / 2  # sin(theta) * axis
+    w = (
+        torch.stack(
+            [R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]],
+            -1,
+        )
+        / 2
+    )  # sin(theta) * axis
     sin = torch.sin(theta)
     small = theta < 1e-6
     # away from pi: phi = theta / sin(theta) * w; near pi the axis comes from (R + I) / 2 = a a^T

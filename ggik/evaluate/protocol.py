@@ -306,7 +306,8 @@ def evaluate_robot(
             for lo in range(0, P, goals_per_pass):
                 chunk = T_goal[lo : lo + goals_per_pass]
                 gen = make_generator(seed, "evaluate-oversample", robot.name, device=device)
-                sol = solver.solve(robot, chunk, num_samples=oversample * num_samples, generator=gen)
+                many = oversample * num_samples
+                sol = solver.solve(robot, chunk, num_samples=many, generator=gen)
                 order = se3_error(sol.T_ee, chunk.to(sol.T_ee).unsqueeze(1)).argsort(-1)
                 best = order[:, :num_samples]
                 rpos.append(sol.position_error.gather(1, best))
