@@ -26,9 +26,10 @@ SIZES = (9, 7, 8)  # mixed graph sizes in one batch
 pytestmark = pytest.mark.usefixtures("one_thread")  # tiny graphs (see conftest.py)
 
 
-# The paper's objective, whose terms these tests compute by hand; the tests of the other
-# options (free bits, pinned anchors, the pose term) switch them on one by one.
-PLAIN = dict(free_bits=0.0, fix_anchors=False, pose_weight=0.0)
+# The plain ELBO of a one-pass decoder with the paper's per-node prior, whose terms these
+# tests compute by hand; the tests of the other options (free bits, pinned anchors, the pose
+# term, graph mixture, decoder passes) switch them on one by one.
+PLAIN = dict(free_bits=0.0, fix_anchors=False, pose_weight=0.0, mixture="node", decoder_passes=1)
 
 
 def small_cvae(arch: str = "egnn", seed: int = 0, **options) -> CVAE:

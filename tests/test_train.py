@@ -254,6 +254,7 @@ def test_fine_tune_the_shipped_model_with_the_default_objective(tmp_path):
     r = train(_cfg(tmp_path, "model=default", f"init_from={PRETRAINED}", "data.robots=[ur10]"))
     model = GGIK.load_from_checkpoint(r["last_ckpt"])
     assert model.cvae.pose_weight == 10.0 and model.cvae.fix_anchors
+    assert (model.cvae.mixture, model.cvae.decoder_passes) == ("graph", 2)
     assert r["metrics"]["train/pose"] > 0
 
 

@@ -14,10 +14,10 @@ anchor_weight: 1.0
 fix_anchors: true   # the decoder keeps the known nodes (base, goal) where they are
 decoder_layers: null  # null: num_layers
 pose_weight: 10.0   # + 10 x the squared EE error (m^2) of the joints recovered from the decoding
-mixture: node       # node: each node draws its own mixture component; graph: one per graph
+mixture: graph      # graph: one mixture component per graph; node: each node draws its own
 recon_sigma: 1.0    # likelihood std (m) of the decoded positions, or learned
 start: origin       # where the decoder starts unknown nodes: origin, or chain (base-goal lines)
-decoder_passes: 1   # weight-shared decoder passes, each refining the previous positions
+decoder_passes: 2   # weight-shared decoder passes, each refining the previous positions
 encoder_layers: null  # null: num_layers
 squared_distances: false  # also give the GNNs the squared known distances
 context_pos_updates: true  # the encoder and the prior move positions between layers (false: they only read distances)

@@ -211,7 +211,7 @@ class CVAE(nn.Module):
             its own (the paper's prior), or ``"graph"``, one component for all nodes of a
             graph, with weights pooled (mean of the nodes' logits) over the graph, so that a
             sample's nodes come from one mode, e.g. one branch of the IK solutions.
-            (default: ``"node"``)
+            (default: ``"graph"``)
         recon_sigma (float or ``"learned"``): :math:`\sigma`, the standard deviation in
             metres of the Gaussian likelihood of the decoded positions; ``"learned"``: a
             parameter (starting at 1 m). (default: 1.0)
@@ -221,7 +221,7 @@ class CVAE(nn.Module):
             for :math:`p_i`, :math:`q_0 \to q_n` for :math:`q_i`; equivariant).
             (default: ``"origin"``)
         decoder_passes (int): the decoder runs this many times with the same weights, each
-            pass starting from the positions the previous one decoded. (default: 1)
+            pass starting from the positions the previous one decoded. (default: 2)
         squared_distances (bool): the GNNs also see the square of ``edge_attr``, so that a
             layer's first linear map can form the residual :math:`d_{ij}^2 - a_{ij}^2` of a
             known distance :math:`a_{ij}` from the current squared distance. (default:
@@ -231,12 +231,12 @@ class CVAE(nn.Module):
             enter, no coordinate networks are built), which makes a training step cheaper.
             (default: ``True``)
 
-    The defaults are the CPU training model, sized to learn in about 15 minutes on 2 cores: 3
-    EGNN layers of width 32, L = 16, K = 16, free bits 0.25, pinned anchors and the pose term
-    with weight 10 (``conf/model/default.yaml`` states the same values; a test checks that
-    they agree). :data:`PAPER_CONFIG` gives the paper's model and objective.
-    ``cvae.config`` is a plain dict of these arguments: ``CVAE(**cvae.config)`` rebuilds the
-    model.
+    The defaults are the CPU training model, sized to learn in about 17 minutes on 2 cores: 3
+    EGNN layers of width 32, L = 16, K = 16, free bits 0.25, pinned anchors, the pose term
+    with weight 10, one mixture component per graph and two weight-shared decoder passes
+    (``conf/model/default.yaml`` states the same values; a test checks that they agree).
+    :data:`PAPER_CONFIG` gives the paper's model and objective. ``cvae.config`` is a plain
+    dict of these arguments: ``CVAE(**cvae.config)`` rebuilds the model.
     """
 
     def __init__(
@@ -258,10 +258,10 @@ class CVAE(nn.Module):
         decoder_layers: int | None = None,
         pose_weight: float = 10.0,
         encoder_layers: int | None = None,
-        mixture: str = "node",
+        mixture: str = "graph",
         recon_sigma: float | str = 1.0,
         start: str = "origin",
-        decoder_passes: int = 1,
+        decoder_passes: int = 2,
         squared_distances: bool = False,
         context_pos_updates: bool = True,
     ):

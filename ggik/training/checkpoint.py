@@ -128,10 +128,21 @@ def first_intact(paths) -> tuple[str, int | None] | None:
     return None
 
 
-#: CVAE options a fine-tuning run may change (the training objective, and pinning the
-#: decoder's anchors: the weights keep their shapes and roles); a resumed run may not.
+#: CVAE options a fine-tuning run may change (the training objective, pinning the decoder's
+#: anchors, how the prior's component is drawn, where unknown nodes start and how many times
+#: the decoder runs: the weights keep their shapes and roles); a resumed run may not.
 TUNABLE_OPTIONS = frozenset(
-    {"kl_samples", "beta", "free_bits", "anchor_weight", "pose_weight", "fix_anchors"}
+    {
+        "kl_samples",
+        "beta",
+        "free_bits",
+        "anchor_weight",
+        "pose_weight",
+        "fix_anchors",
+        "mixture",
+        "start",
+        "decoder_passes",
+    }
 )
 
 
