@@ -41,26 +41,52 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-#: named variants: Hydra overrides on top of the default config (``--set`` adds to all)
+#: the model options the default had before the study: a per-node mixture, one decoder pass
+BEFORE = ["model.mixture=node", "model.decoder_passes=1"]
+
+#: named variants: Hydra overrides on top of the default config (``--set`` adds to all). The
+#: default is the study's winner (graph mixture, two decoder passes); the single-option
+#: variants were measured against the default before it (``before``) and start from there.
 VARIANTS: dict[str, list[str]] = {
     "default": [],
-    "paper_objective": ["model.fix_anchors=false", "model.pose_weight=0", "model.free_bits=0"],
-    "sigma10": ["model.recon_sigma=0.1"],
-    "sigma3": ["model.recon_sigma=0.03"],
-    "sigma_learned": ["model.recon_sigma=learned"],
-    "graph_mixture": ["model.mixture=graph"],
-    "chain_start": ["model.start=chain"],
-    "passes2": ["model.decoder_passes=2"],
+    "before": BEFORE,
+    "paper_objective": [
+        *BEFORE,
+        "model.fix_anchors=false",
+        "model.pose_weight=0",
+        "model.free_bits=0",
+        "model.anchor_weight=0.1",
+        "model.recon_sigma=0.22360679774997896",
+    ],
+    "sigma10": [*BEFORE, "model.recon_sigma=0.1"],
+    "sigma3": [*BEFORE, "model.recon_sigma=0.03"],
+    "sigma_learned": [*BEFORE, "model.recon_sigma=learned"],
+    "graph_mixture": ["model.mixture=graph", "model.decoder_passes=1"],
+    "chain_start": [*BEFORE, "model.start=chain"],
+    "passes2": ["model.mixture=node", "model.decoder_passes=2"],
+    "chain_p2": ["model.mixture=node", "model.start=chain", "model.decoder_passes=2"],
+    "chain_p3": ["model.mixture=node", "model.start=chain", "model.decoder_passes=3"],
+    "chain_d5": [*BEFORE, "model.start=chain", "model.decoder_layers=5"],
+    "chain_p2_enc1": [
+        "model.mixture=node",
+        "model.start=chain",
+        "model.decoder_passes=2",
+        "model.encoder_layers=1",
+    ],
+    "chain_p2_s10": [
+        "model.mixture=node",
+        "model.start=chain",
+        "model.decoder_passes=2",
+        "model.recon_sigma=0.1",
+    ],
+    "chain_p2_graph": ["model.start=chain"],  # graph mixture, two passes, chain start
+    "sq": ["model.squared_distances=true"],
+    "no_context_pos": ["model.context_pos_updates=false"],
+    "sigma10_p2g": ["model.recon_sigma=0.1"],
     "layers5": ["model.num_layers=5"],
     "width64": ["model.hidden_channels=64"],
     "batch64": ["data.batch_size=64"],
     "lr4e-3": ["optim.optimizer.lr=4e-3"],
-    "chain_p2": ["model.start=chain", "model.decoder_passes=2"],
-    "chain_p3": ["model.start=chain", "model.decoder_passes=3"],
-    "p2g": ["model.decoder_passes=2", "model.mixture=graph"],
-    "p2gc": ["model.decoder_passes=2", "model.mixture=graph", "model.start=chain"],
-    "p2g_sq": ["model.decoder_passes=2", "model.mixture=graph", "model.squared_distances=true"],
-    "p2g_nc": ["model.decoder_passes=2", "model.mixture=graph", "model.context_pos_updates=false"],
 }
 
 METRICS = {

@@ -126,7 +126,9 @@ def test_refine_batched_equals_single(robots):
     for b in range(3):
         for s in range(5):
             single = refine(robot, q0[b, s], T_goal[b])
-            torch.testing.assert_close(batched.q[b, s], single.q, atol=1e-12, rtol=0)
+            # not bit for bit: float64 kernels may round a tensor's tail differently (AVX2),
+            # and the LM steps carry that ulp along
+            torch.testing.assert_close(batched.q[b, s], single.q, atol=1e-8, rtol=0)
             assert int(batched.iterations[b, s]) == int(single.iterations)
 
 

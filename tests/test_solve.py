@@ -345,16 +345,36 @@ def tiny_ckpt(tmp_path_factory):
 
 
 def test_real_model_batch_equals_single(tiny_ckpt, panda, goals):
+    from ggik.graph import partial_graph
+    from ggik.training import GGIK
+
     solver = IKSolver.from_checkpoint(tiny_ckpt)
     assert solver.device == torch.device("cpu")
     assert solver.to("cpu") is solver and solver.dtype == torch.float32
+    # the model's samples of a batch are bit for bit those of each goal alone
+    cvae = solver.cvae
+
+    def draw(T):
+        return cvae.sample(partial_graph(panda, T.float()), 6, torch.Generator().manual_seed(3))
+
+    batch = draw(goals)
+    n = batch.shape[1] // goals.shape[0]
+    for b in range(goals.shape[0]):
+        alone = draw(goals[b])
+        assert torch.equal(alone, batch[:, b * n : (b + 1) * n])
+    # and so are the solver's results. In float64: a random model's points are ill-conditioned
+    # for joint recovery, and float32 kernels that round a tensor's tail differently (AVX2)
+    # turn one-ulp differences into 1e-2 rad; in float64 they stay below 1e-9.
+    solver = IKSolver(GGIK.load_from_checkpoint(tiny_ckpt).double())
     batched = solver.solve(panda, goals, num_samples=6, generator=torch.Generator().manual_seed(3))
     for b in range(goals.shape[0]):
         single = solver.solve(
             panda, goals[b], num_samples=6, generator=torch.Generator().manual_seed(3)
         )
-        torch.testing.assert_close(single.q, batched.q[b])
-        torch.testing.assert_close(single.position_error, batched.position_error[b])
+        torch.testing.assert_close(single.q, batched.q[b], atol=1e-8, rtol=0)
+        torch.testing.assert_close(
+            single.position_error, batched.position_error[b], atol=1e-8, rtol=0
+        )
     # chunking the goals into several model passes changes nothing either
     chunked = solver.solve(
         panda,
@@ -363,7 +383,7 @@ def test_real_model_batch_equals_single(tiny_ckpt, panda, goals):
         generator=torch.Generator().manual_seed(3),
         max_graphs_per_pass=6,
     )
-    torch.testing.assert_close(chunked.q, batched.q)
+    torch.testing.assert_close(chunked.q, batched.q, atol=1e-8, rtol=0)
 
 
 def test_validation_solver_and_evaluation_share_one_pipeline(tiny_ckpt, panda, goals):
@@ -376,24 +396,25 @@ def test_validation_solver_and_evaluation_share_one_pipeline(tiny_ckpt, panda, g
     from ggik.models.inference import sample_joints, score_joints
     from ggik.training import GGIK
 
-    model = GGIK.load_from_checkpoint(tiny_ckpt)
+    # float64 throughout: a random model's points are ill-conditioned for joint recovery, where
+    # float32 rounding differences grow to millimetres (see test_real_model_batch_equals_single)
+    model = GGIK.load_from_checkpoint(tiny_ckpt).double()
     solver = IKSolver(model)
-    partial = partial_graph(panda, goals.float())
+    partial = partial_graph(panda, goals)
 
     def gen():
         return torch.Generator().manual_seed(3)
 
     sol = solver.solve(panda, goals, num_samples=6, generator=gen())
-    q = sample_joints(model.cvae, panda, partial, goals, 6, gen(), dtype=torch.float32)
+    q = sample_joints(model.cvae, panda, partial, goals, 6, gen(), dtype=torch.float64)
     T_ee, pos, rot = score_joints(panda, q, goals)
     assert q.shape == (3, 6, 7) and T_ee.shape == (3, 6, 4, 4) and pos.dtype == torch.float64
     for b in range(3):  # the same samples, sorted best first by the solver
         assert torch.equal(sol.position_error[b].sort().values, pos[b].sort().values)
         assert torch.equal(sol.rotation_error[b].sort().values, rot[b].sort().values)
     val_pos, val_rot = model.sample_errors(panda, partial, goals, 6, gen())
-    torch.testing.assert_close(val_pos, pos, rtol=0, atol=2e-3)  # float64 vs float32 recovery
-    torch.testing.assert_close(val_rot, rot, rtol=0, atol=2e-2)
-    assert not torch.equal(val_pos, pos)
+    torch.testing.assert_close(val_pos, pos, rtol=0, atol=1e-9)
+    torch.testing.assert_close(val_rot, rot, rtol=0, atol=1e-9)
 
     result = evaluate_robot(solver, panda, goals, num_samples=6, refine=False, seed=5)
     gen5 = make_generator(5, "evaluate-sample", "panda")

@@ -118,6 +118,21 @@ def test_smoke_run_writes_loadable_checkpoints(smoke_run):
 
 
 @pytest.mark.filterwarnings("ignore:You are trying to `self.log\\(\\)`")
+def test_last_checkpoint_follows_every_epoch_without_improvement(tmp_path):
+    """last.ckpt is the newest epoch's even when the monitored value did not improve (the
+    chance level of the fixed validation set is the same every epoch, so only the first epoch
+    writes a best checkpoint); Lightning 2.6's save_last would leave it at that epoch."""
+    over = ["trainer.max_epochs=3", "callbacks.model_checkpoint.monitor=val/random_pos_err_mm"]
+    r = train(_cfg(tmp_path, *over))
+    assert r["global_step"] == 9 and Path(r["last_ckpt"]).name == "last.ckpt"
+    assert torch.load(r["last_ckpt"], weights_only=True)["global_step"] == 9
+    assert torch.load(r["best_ckpt"], weights_only=True)["global_step"] == 3
+    assert sorted(p.name for p in (tmp_path / "checkpoints").glob("*.ckpt")) == [
+        "best-epoch000-step0000003.ckpt",
+        "last.ckpt",
+    ]
+
+
 def test_pose_term_trains_and_is_logged(tmp_path):
     r = train(_cfg(tmp_path, "model.pose_weight=2.0", "model.fix_anchors=true"))
     for key in ("train/pose", "val/pose"):

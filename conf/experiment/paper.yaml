@@ -17,9 +17,11 @@ trainer:
   max_epochs: 360
   log_every_n_steps: 100
 callbacks:
-  step_checkpoint:
+  step_checkpoint:  # last.ckpt also every 2000 steps (no monitor: the newest, overwritten)
     _target_: lightning.pytorch.callbacks.ModelCheckpoint
     dirpath: ${paths.output_dir}/checkpoints
+    filename: last
+    monitor: null
     every_n_train_steps: 2000
-    save_top_k: 0
-    save_last: true
+    save_top_k: 1
+    enable_version_counter: false

@@ -42,6 +42,25 @@ def _make_callbacks(cfg, has_logger: bool) -> list:
     return callbacks
 
 
+def _best_and_last(trainer) -> tuple[str | None, str | None]:
+    """The best checkpoint (of the first checkpoint callback with a monitor) and the newest one
+    any checkpoint callback wrote (``last.ckpt``: a callback without a monitor keeps the newest
+    as its ``best_model_path``; ``save_last`` writes ``last_model_path``). None where there is
+    none."""
+    best, written = None, []
+    for callback in trainer.checkpoint_callbacks:
+        monitor = getattr(callback, "monitor", None)
+        path = getattr(callback, "best_model_path", "") or None
+        if monitor is not None and best is None:
+            best = path
+        elif monitor is None and path:
+            written.append(path)
+        written.append(getattr(callback, "last_model_path", "") or None)
+    written = [p for p in written if p and Path(p).is_file()]
+    last = max(written, key=lambda p: Path(p).stat().st_mtime_ns) if written else None
+    return best, last
+
+
 def _plugins(cfg) -> list:
     """``trainer.plugins`` plus ggik's atomic checkpoint writer, unless a CheckpointIO is
     given there."""
@@ -169,9 +188,7 @@ def train(cfg, callbacks: list | None = None) -> dict:
     trainer.fit(module, datamodule=datamodule, ckpt_path=ckpt_path or None)
     fit_seconds = time.perf_counter() - t_fit
 
-    checkpoint = trainer.checkpoint_callback
-    best = getattr(checkpoint, "best_model_path", "") or None  # no checkpoint callback: None
-    last = getattr(checkpoint, "last_model_path", "") or None
+    best, last = _best_and_last(trainer)
     metrics = {
         k: float(v)
         for k, v in trainer.callback_metrics.items()
