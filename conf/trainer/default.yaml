@@ -3,7 +3,7 @@ _target_: lightning.pytorch.Trainer
 default_root_dir: ${paths.output_dir}
 accelerator: cpu
 devices: 1
-max_epochs: 9
+max_epochs: 10
 max_steps: -1
 max_time: null               # e.g. 00:00:20:00 (DD:HH:MM:SS): stop after that wall time
 precision: 32-true            # on GPU also 16-mixed or bf16-mixed
