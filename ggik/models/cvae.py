@@ -231,7 +231,7 @@ class CVAE(nn.Module):
             enter, no coordinate networks are built), which makes a training step cheaper.
             (default: ``True``)
 
-    The defaults are the CPU training model, sized to learn in about 16 minutes on 2 cores: 3
+    The defaults are the CPU training model, sized to learn in 16-19 minutes on 2 cores: 3
     EGNN layers of width 32, L = 16, K = 16, free bits 0.25, pinned anchors, the pose term
     with weight 10, one mixture component per graph and two weight-shared decoder passes
     (``conf/model/default.yaml`` states the same values; a test checks that they agree).
