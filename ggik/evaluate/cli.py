@@ -9,7 +9,7 @@ from pathlib import Path
 
 from .._cli import float_setting, hydra_output_dir, int_setting, pick_device, run_command
 from .._io import atomic_write_json
-from .protocol import evaluate, summarize, test_elbo
+from .protocol import check_ranked_options, evaluate, summarize, test_elbo
 from .report import table_i_markdown, table_i_rows, write_csv, write_table_ii
 
 __all__ = ["run", "main", "write_pictures", "SUMMARY_NAME"]
@@ -118,13 +118,8 @@ def run(cfg, output_dir: Path | None = None) -> list[dict]:
     goals_per_pass = int_setting(cfg, "goals_per_pass")
     threshold = float_setting(cfg, "distinct_threshold_rad")
     oversample = int_setting(cfg, "oversample")
-    if oversample < 1:
-        raise ValueError(f"oversample must be >= 1, got {oversample}")
-    trim = cfg.get("trim_quantile")
-    if trim is not None:
-        trim = float_setting(cfg, "trim_quantile")
-        if not 0.0 < trim < 1.0:
-            raise ValueError(f"trim_quantile must be in (0, 1) or null, got {trim}")
+    trim = None if cfg.get("trim_quantile") is None else float_setting(cfg, "trim_quantile")
+    check_ranked_options(oversample, trim)  # before the problems are built
     if num_problems < len(robots):
         raise ValueError(f"num_problems={num_problems} is fewer than the {len(robots)} robots")
     per_robot = num_problems // len(robots)

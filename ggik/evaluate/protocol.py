@@ -165,6 +165,14 @@ def _masked_stats_dict(err: torch.Tensor, keep: torch.Tensor, scale: float) -> d
     return {name: float(v) for name, v in zip(STATS, stats, strict=True)}
 
 
+def check_ranked_options(oversample, trim_quantile) -> None:
+    """The one check of the ranked protocol's settings (ValueError naming the setting)."""
+    if isinstance(oversample, bool) or not isinstance(oversample, int) or oversample < 1:
+        raise ValueError(f"oversample must be an integer >= 1, got {oversample!r}")
+    if trim_quantile is not None and not 0.0 < float(trim_quantile) < 1.0:
+        raise ValueError(f"trim_quantile must be in (0, 1) or null, got {trim_quantile!r}")
+
+
 def protocol_name(num_samples: int, oversample: int, trim_quantile: float | None) -> str:
     """How the ranked figures were made, as written in tables and summaries."""
     parts = []
@@ -296,8 +304,7 @@ def evaluate_robot(
         result.errors["refined_q"] = res.q.cpu()
     result.errors["q"] = q.cpu()
     if ranked:
-        if oversample < 1:
-            raise ValueError(f"oversample must be >= 1, got {oversample}")
+        check_ranked_options(oversample, None)
         result.oversample = oversample
         if oversample == 1:
             rpos, rrot = pos, rot
@@ -335,10 +342,7 @@ def evaluate(
 
     ``oversample`` > 1 or a ``trim_quantile`` in (0, 1) also gives the figures of the original
     implementation's protocol (module docstring) as ``ranked_pos_mm`` / ``ranked_rot_deg``."""
-    if isinstance(oversample, bool) or not isinstance(oversample, int) or oversample < 1:
-        raise ValueError(f"oversample must be an integer >= 1, got {oversample!r}")
-    if trim_quantile is not None and not 0.0 < float(trim_quantile) < 1.0:
-        raise ValueError(f"trim_quantile must be in (0, 1) or null, got {trim_quantile!r}")
+    check_ranked_options(oversample, trim_quantile)
     ranked = oversample > 1 or trim_quantile is not None
     results = []
     for robot, _, T_goal in problems:
