@@ -48,7 +48,8 @@ from ggik.evaluate import count_distinct  # noqa: E402
 from ggik.evaluate.report import markdown_table  # noqa: E402
 from ggik.metrics import is_success, pose_errors  # noqa: E402
 from ggik.robots import builtin_urdf_path  # noqa: E402
-from ggik.solve import IKSolver, random_restart_ik  # noqa: E402
+from ggik.solve import IKSolver, random_restart_ik, refine  # noqa: E402
+from ggik.solve.solution import REFINED_TOL, sort_solutions  # noqa: E402
 
 SAMPLE_COUNTS = (1, 32)
 
@@ -179,31 +180,101 @@ def measure(method: Method, T: torch.Tensor, S: int) -> dict:
     }
 
 
-def main(argv=None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    argv = [f"--{a}" if "=" in a and not a.startswith("-") else a for a in argv]
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--ckpt", default=None, help="a trained GGIK checkpoint")
-    parser.add_argument("--robots", nargs="+", default=["panda", "ur10"])
-    parser.add_argument("--goals", type=int, default=20)
-    parser.add_argument("--ikpy-goals", type=int, default=5)
-    parser.add_argument("--threads", type=int, default=torch.get_num_threads())
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--random-model", choices=["default", "paper"], default="default")
-    parser.add_argument("--no-ikpy", action="store_true")
-    parser.add_argument("--no-pk", action="store_true")
-    args = parser.parse_args(argv)
+def _clock(stages: dict, name: str, fn):
+    start = time.perf_counter()
+    out = fn()
+    stages[name] = stages.get(name, 0.0) + time.perf_counter() - start
+    return out
 
-    torch.set_num_threads(args.threads)
-    solver, model_desc = build_solver(args.ckpt, args.random_model, args.seed)
-    params = sum(p.numel() for p in solver.cvae.parameters())
-    print("benchmarks/solve.py: IK solving, ggik beside numerical IK")
-    print(f"  device: CPU ({platform.processor() or platform.machine()}), threads {args.threads}")
-    malloc = os.environ.get("MALLOC_MMAP_THRESHOLD_")
-    print(f"  torch {torch.__version__}, torch_geometric {torch_geometric.__version__}, "
-          f"seed {args.seed}, MALLOC_MMAP_THRESHOLD_={malloc}")  # fmt: skip
-    print(f"  model: {model_desc}; {params:,} parameters, config {solver.cvae.config}")
-    print(f"  goals: {args.goals} per robot (ikpy: {args.ikpy_goals}), q uniform within limits")
+
+def _finish(robot, q, res_iterations, T, stages, name, S):
+    """FK, errors and sorting as both solvers end; the row of the split table."""
+
+    def rest():
+        T_ee = robot.fk(q)
+        pos, rot = pose_errors(T_ee, T[:, None])
+        return sort_solutions(q, T_ee, pos, rot, robot.within_limits(q, tol=1e-6),
+                              REFINED_TOL, refined=True)  # fmt: skip
+
+    sol = _clock(stages, "rest", rest)
+    ok = sol.success
+    total = sum(stages.values())
+    return sol, {
+        "robot": robot.name,
+        "method": name,
+        "goals": T.shape[0],
+        "S": S,
+        "success_1mm": float(ok.any(-1).double().mean()),
+        "distinct": float(count_distinct(sol.q, ok, 0.1).double().mean()),
+        "iterations": float(res_iterations.double().median()),
+        "converged": float(ok.double().mean()),
+        **{f"ms_{k}": 1000 * v / T.shape[0] for k, v in stages.items()},
+        "ms_total": 1000 * total / T.shape[0],
+    }
+
+
+def split_ggik(solver: IKSolver, robot, T: torch.Tensor, S: int, seed: int) -> dict:
+    """ggik refined, stage by stage, exactly as ``IKSolver.solve(refine=True)`` runs it."""
+    from ggik.graph import partial_graph
+    from ggik.models.inference import points_to_joints, sample_points
+
+    stages: dict[str, float] = {}
+    gen = torch.Generator().manual_seed(seed)
+    T_model = T.to(solver.dtype)
+
+    def sample():
+        partial = partial_graph(robot, T_model, validate=False)
+        return sample_points(solver.cvae, partial, S, gen)
+
+    pos = _clock(stages, "sampling", sample)
+    q = _clock(stages, "recovery", lambda: points_to_joints(robot, pos, T_model, solver.dtype))
+
+    def polish():
+        q64 = q.to(torch.float64)
+        mid = ((robot.lower + robot.upper) / 2).to(q64)
+        return refine(robot, torch.where(torch.isfinite(q64), q64, mid), T)
+
+    res = _clock(stages, "refinement", polish)
+    sol, row = _finish(robot, res.q, res.iterations, T, stages, "ggik refined", S)
+    ref = solver.solve(robot, T, num_samples=S, refine=True,
+                       generator=torch.Generator().manual_seed(seed))  # fmt: skip
+    if not torch.equal(ref.q, sol.q):
+        raise AssertionError("the staged ggik pipeline differs from IKSolver.solve")
+    return row
+
+
+def split_random(robot, T: torch.Tensor, S: int, seed: int) -> dict:
+    """``random_restart_ik``, stage by stage, exactly as it runs."""
+    stages: dict[str, float] = {}
+    gen = torch.Generator().manual_seed(seed)
+    B = T.shape[0]
+    q0 = _clock(stages, "sampling", lambda: robot.sample(B * S, gen, dtype=torch.float64))
+    stages["recovery"] = 0.0
+    res = _clock(stages, "refinement", lambda: refine(robot, q0.view(B, S, robot.dof), T))
+    sol, row = _finish(robot, res.q, res.iterations, T, stages, "random-restart LM", S)
+    ref = random_restart_ik(robot, T, S, generator=torch.Generator().manual_seed(seed))
+    if not torch.equal(ref.q, sol.q):
+        raise AssertionError("the staged random-restart pipeline differs from random_restart_ik")
+    return row
+
+
+def split_table(rows: list[dict]) -> str:
+    base = {r["robot"]: r for r in rows if r["method"] == "random-restart LM"}
+    headers = ["robot", "method", "goals", "S", "ok 1mm/0.1°", "distinct", "median LM iters",
+               "converged", "sampling", "recovery", "refinement", "rest", "ms/goal",
+               "× random restart"]  # fmt: skip
+    table = [
+        [r["robot"], r["method"], str(r["goals"]), str(r["S"]),
+         f"{100 * r['success_1mm']:.1f} %", f"{r['distinct']:.1f}", f"{r['iterations']:.0f}",
+         f"{100 * r['converged']:.1f} %", f"{r['ms_sampling']:.2f}", f"{r['ms_recovery']:.2f}",
+         f"{r['ms_refinement']:.2f}", f"{r['ms_rest']:.2f}", f"{r['ms_total']:.2f}",
+         f"{r['ms_total'] / base[r['robot']]['ms_total']:.2f}"]
+        for r in rows
+    ]  # fmt: skip
+    return markdown_table(headers, table)
+
+
+def methods_table(solver, args) -> None:
     rows = []
     for name in args.robots:
         robot = ggik.load_robot(name).double()
@@ -241,6 +312,80 @@ def main(argv=None) -> int:
     if not args.ckpt:
         print("NOTE: random model weights (no --ckpt): ggik raw accuracy is meaningless; "
               "ggik refined then measures refinement from uninformed samples.")  # fmt: skip
+
+
+def best_of_repeats(solver, robot, T, seed, repeats):
+    """Both split rows from the repeat with the smallest total (the least disturbed one);
+    ggik and random restarts alternate, so both see the same machine."""
+    best_g = best_r = None
+    for _ in range(max(1, repeats)):
+        g = split_ggik(solver, robot, T, 32, seed)
+        r = split_random(robot, T, 32, seed)
+        best_g = g if best_g is None or g["ms_total"] < best_g["ms_total"] else best_g
+        best_r = r if best_r is None or r["ms_total"] < best_r["ms_total"] else best_r
+    return [best_g, best_r]
+
+
+def main(argv=None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    argv = [f"--{a}" if "=" in a and not a.startswith("-") else a for a in argv]
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--ckpt", default=None, help="a trained GGIK checkpoint")
+    parser.add_argument("--robots", nargs="+", default=["panda", "ur10"])
+    parser.add_argument("--goals", type=int, default=20)
+    parser.add_argument("--ikpy-goals", type=int, default=5)
+    parser.add_argument("--threads", type=int, default=torch.get_num_threads())
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--random-model", choices=["default", "paper"], default="default")
+    parser.add_argument("--no-ikpy", action="store_true")
+    parser.add_argument("--no-pk", action="store_true")
+    parser.add_argument(
+        "--split-goals",
+        type=int,
+        default=100,
+        help="goals per robot of the stage split (one batched call, S = 32)",
+    )
+    parser.add_argument("--split-repeats", type=int, default=3)
+    parser.add_argument(
+        "--no-methods",
+        action="store_true",
+        help="only the stage split, not the table of all methods",
+    )
+    args = parser.parse_args(argv)
+
+    torch.set_num_threads(args.threads)
+    solver, model_desc = build_solver(args.ckpt, args.random_model, args.seed)
+    params = sum(p.numel() for p in solver.cvae.parameters())
+    print("benchmarks/solve.py: IK solving, ggik beside numerical IK")
+    print(f"  device: CPU ({platform.processor() or platform.machine()}), threads {args.threads}")
+    malloc = os.environ.get("MALLOC_MMAP_THRESHOLD_")
+    print(f"  torch {torch.__version__}, torch_geometric {torch_geometric.__version__}, "
+          f"seed {args.seed}, MALLOC_MMAP_THRESHOLD_={malloc}")  # fmt: skip
+    print(f"  model: {model_desc}; {params:,} parameters, config {solver.cvae.config}")
+    print(f"  goals: {args.goals} per robot (ikpy: {args.ikpy_goals}), q uniform within limits")
+    if not args.no_methods:
+        methods_table(solver, args)
+    if args.split_goals > 0:
+        split_rows = []
+        for name in args.robots:
+            robot = ggik.load_robot(name).double()
+            gen = torch.Generator().manual_seed(args.seed + 1)
+            T = robot.fk(robot.sample(args.split_goals, gen))
+            split_rows += best_of_repeats(solver, robot, T, args.seed, args.split_repeats)
+            print(f"  {name:6s} stage split done", flush=True)
+        print()
+        print(
+            f"Stage split: {args.split_goals} goals per robot in one batched call, S = 32, "
+            f"refined; ms per goal, the fastest of {args.split_repeats} repeats"
+        )
+        print(split_table(split_rows))
+        print()
+        print(
+            "sampling: partial graphs + CVAE pass (ggik) or the uniform draw (random restarts); "
+            "recovery: joints from points; refinement: Levenberg-Marquardt; rest: FK, errors, "
+            "sort; median LM iters: steps per sample; converged: share of samples within "
+            "1 mm / 0.1°."
+        )
     return 0
 
 

@@ -87,7 +87,12 @@ def test_protocol_with_an_oracle_sampler(two_robots):
         assert r.success_raw >= 2 / 3 and r.success_refined == 1.0
         assert r.within_limits > 0.5 and r.distinct_refined >= 1
         assert r.refined_pos_mm["max"] < 1.0
+        # the validation metric on these problems: median of each problem's smallest error
+        assert r.best_pos_mm_median == pytest.approx(float(pos.amin(-1).median()))
+        assert r.best_pos_mm_median <= float(pos.median())
     md = table_i_markdown(results)
+    best = re.search(r"Best-of-4 position error.*: panda ([0-9.]+) mm, ur10 ([0-9.]+) mm", md)
+    assert best and float(best[1]) == pytest.approx(results[0].best_pos_mm_median, abs=0.05)
     assert re.search(r"\| panda +\| paper +\| 12\.3 ", md) and "success 1 mm/0.1°" in md
     s = summarize(results)
     assert s["num_problems"] == 6

@@ -131,6 +131,9 @@ class RobotResult:
     distinct_refined: float = float("nan")
     refine_time_per_goal_s: float = float("nan")
     distinct_threshold_rad: float = 0.1
+    # median over problems of each problem's smallest position error (the validation metric
+    # ``val/pos_err_mm`` on these problems), mm
+    best_pos_mm_median: float = float("nan")
     # the original implementation's protocol (see the module docstring); empty when not asked
     oversample: int = 1
     trim_quantile: float | None = None
@@ -280,6 +283,7 @@ def evaluate_robot(
         distinct_raw=float(count_distinct(q, ok, distinct_threshold_rad).double().mean()),
         time_per_goal_s=elapsed / P,
         distinct_threshold_rad=distinct_threshold_rad,
+        best_pos_mm_median=float(pos.double().amin(-1).median()) * M_TO_MM if P else math.nan,
         errors={"pos_mm": (pos * M_TO_MM).cpu(), "rot_deg": (rot * RAD_TO_DEG).cpu()},
     )
     if refine:

@@ -114,6 +114,13 @@ def table_i_markdown(results: Sequence[RobotResult]) -> str:
             f"{protocol_name(r0.num_samples, r0.oversample, r0.trim_quantile)} (kept: {kept})"
         )
     parts = [title, "", markdown_table(headers, rows)]
+    if results:
+        best = ", ".join(f"{r.robot} {_fmt(r.best_pos_mm_median)} mm" for r in results)
+        parts += [
+            "",
+            f"Best-of-{s} position error, median over problems (the validation metric "
+            f"val/pos_err_mm): {best}",
+        ]
     if any(r.refined for r in results):
         thr = results[0].distinct_threshold_rad
         headers2 = [
