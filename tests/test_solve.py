@@ -563,3 +563,42 @@ def test_a_long_solve_stays_flat():
     )
     assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
     assert out.stdout.strip().endswith("ok") and "10000 goals" in out.stdout
+
+
+def _bench_solve_module():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "solve.py"
+    spec = importlib.util.spec_from_file_location("bench_solve", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_solve_benchmark_stage_split_times_the_real_pipeline(monkeypatch):
+    """benchmarks/solve.py's stage split: ggik refined and random restarts run stage by stage
+    give the solvers' own results (else it raises), with every stage timed and the LM
+    iterations counted."""
+    bench = _bench_solve_module()
+    robot = ggik.load_robot("ur10").double()
+    T = robot.fk(robot.sample(3, torch.Generator().manual_seed(5)))
+    solver = IKSolver(OracleCVAE([robot]))
+    g = bench.split_ggik(solver, robot, T, 4, seed=0)
+    r = bench.split_random(robot, T, 4, seed=0)
+    for row in (g, r):
+        assert row["goals"] == 3 and row["S"] == 4
+        stages = [row[f"ms_{k}"] for k in ("sampling", "recovery", "refinement", "rest")]
+        assert all(v >= 0 for v in stages) and row["ms_total"] == pytest.approx(sum(stages))
+        assert row["ms_refinement"] > 0 and row["iterations"] >= 1
+        assert 0 <= row["converged"] <= 1 and row["success_1mm"] == 1.0
+    assert g["ms_sampling"] > 0 and r["ms_recovery"] == 0
+    # near-exact oracle samples need fewer LM steps than random starts
+    assert g["iterations"] < r["iterations"]
+    table = bench.split_table([g, r])
+    assert "ggik refined" in table and "median LM iters" in table
+    # a staged pipeline that differs from the solver's is caught, not timed
+    one_step = bench.refine
+    monkeypatch.setattr(bench, "refine", lambda robot, q, T: one_step(robot, q, T, max_iters=1))
+    with pytest.raises(AssertionError, match="differs from IKSolver.solve"):
+        bench.split_ggik(solver, robot, T, 4, seed=0)
