@@ -538,13 +538,17 @@ def test_cli_distinct_with_the_shipped_model(tmp_path, capsys):
     if not pretrained_path().is_file():
         pytest.skip("no shipped checkpoint in this checkout")
     args = ("robot=panda", "pose=[0.4,0.1,0.5,0,1,0,0]", "refine=true", "k=5", "device=cpu")
-    plain = run_solve(_compose(*args), output_dir=tmp_path)
+    every = run_solve(_compose(*args[:3], "device=cpu"), output_dir=tmp_path)  # all 32
     sol = run_solve(_compose(*args, "distinct=0.1"), output_dir=tmp_path)
     assert bool(sol.success.all())
     D = wrapped_distances(sol.q.double())[0] + 1e3 * torch.eye(5, dtype=torch.float64)
     assert bool((D >= 0.1).all())  # five different solutions
-    near = wrapped_distances(plain.q.double())[0] + 1e3 * torch.eye(5, dtype=torch.float64)
-    assert bool((near < 0.1).any())  # the plain best five hold near-duplicates of this goal
+    S = every.q.shape[-2]
+    near = wrapped_distances(every.q.double())[0] + 1e3 * torch.eye(S, dtype=torch.float64)
+    assert bool((near < 0.1).any())  # refined samples of this goal hold near-duplicates
+    # the five are among the refined samples (the same draw, reordered)
+    to_all = wrapped_distances(torch.cat([sol.q, every.q], -2).double())[0][:5, 5:]
+    assert bool((to_all.amin(-1) < 1e-6).all())
     assert "5/5 within 1 mm" in capsys.readouterr().out
 
 

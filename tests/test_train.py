@@ -225,12 +225,27 @@ def test_bad_checkpoints_and_models(tmp_path, smoke_run):
         train(_cfg(tmp_path / "g", "model.pose_weight=1.0", f"ckpt_path={smoke_run['last_ckpt']}"))
 
 
+# The model config of the first shipped checkpoint (2026-12-13), written before the options
+# from fix_anchors on existed; checkpoints like it must keep loading as they were trained.
+OLDER_CONFIG = {
+    "arch": "egnn", "hidden_channels": 32, "num_layers": 3, "latent_channels": 16,
+    "num_components": 16, "node_channels": 4, "edge_channels": 2, "layer_options": {},
+    "kl_samples": 1, "beta": 1.0, "free_bits": 0.25, "anchor_weight": 1.0, "min_scale": 0.0001,
+}  # fmt: skip
+# what a model without the newer options ran with
+PREDATING_NEWER = {
+    "fix_anchors": False, "decoder_layers": None, "encoder_layers": None, "pose_weight": 0.0,
+    "mixture": "node", "recon_sigma": 1.0, "start": "origin", "decoder_passes": 1,
+    "squared_distances": False, "context_pos_updates": True,
+}  # fmt: skip
+
+
 def test_fine_tune_may_change_the_objective_and_reads_older_checkpoints():
     from ggik.training.checkpoint import TUNABLE_OPTIONS, compare_model_configs
 
-    saved = GGIK.load_from_checkpoint(PRETRAINED).hparams.model
+    saved = dict(OLDER_CONFIG, **PREDATING_NEWER)
     current = dict(saved, pose_weight=10.0, fix_anchors=True, free_bits=0.5)
-    old = {k: v for k, v in saved.items() if k not in ("pose_weight", "fix_anchors")}
+    old = dict(OLDER_CONFIG)
     assert compare_model_configs(old, saved) == []  # a missing option: what it trained with
     assert compare_model_configs(old, current, TUNABLE_OPTIONS) == []
     diffs = compare_model_configs(old, current)
@@ -239,29 +254,49 @@ def test_fine_tune_may_change_the_objective_and_reads_older_checkpoints():
     assert len(compare_model_configs(old, wider, TUNABLE_OPTIONS)) == 2
 
 
-def test_the_shipped_checkpoint_loads_as_it_was_trained():
-    """It records the options it had (width 32, free bits 0.25) and predates the rest; those
-    come from PREDATING_VALUES, not from CVAE()'s defaults, which differ."""
+def test_an_older_checkpoint_loads_as_it_was_trained(tmp_path):
+    """A checkpoint that predates options records only the ones it had; the rest come from
+    PREDATING_VALUES, not from CVAE()'s defaults, which differ."""
+    import lightning
+
     from ggik.graph import partial_graph
     from ggik.models import CVAE
 
-    stored = torch.load(PRETRAINED, weights_only=True)["hyper_parameters"]["model"]
-    assert "fix_anchors" not in stored and "pose_weight" not in stored
-    model = GGIK.load_from_checkpoint(PRETRAINED)
-    trained = dict(stored, fix_anchors=False, decoder_layers=None, encoder_layers=None)
-    trained.update(pose_weight=0.0, mixture="node", recon_sigma=1.0, start="origin")
-    trained.update(decoder_passes=1, squared_distances=False, context_pos_updates=True)
-    assert model.cvae.config == trained
-    assert (trained["hidden_channels"], trained["free_bits"]) == (32, 0.25)
+    trained = dict(OLDER_CONFIG, **PREDATING_NEWER)
+    model = GGIK(model=trained, data={"robots": ["panda"]})
+    hparams = {**dict(model.hparams), "model": dict(OLDER_CONFIG)}
+    ckpt = {
+        "state_dict": model.state_dict(),
+        "hyper_parameters": hparams,
+        "pytorch-lightning_version": lightning.__version__,
+    }
+    model.on_save_checkpoint(ckpt)
+    ckpt["hyper_parameters"] = hparams
+    torch.save(ckpt, tmp_path / "older.ckpt")
+    assert "fix_anchors" not in torch.load(tmp_path / "older.ckpt")["hyper_parameters"]["model"]
+    loaded = GGIK.load_from_checkpoint(tmp_path / "older.ckpt")
+    assert loaded.cvae.config == trained
 
     robot = ggik.load_robot("panda")
     partial = partial_graph(robot, robot.fk(robot.sample(2, torch.Generator().manual_seed(0))))
-    with_defaults = CVAE(**stored).eval()  # what filling in CVAE()'s defaults would build
-    with_defaults.load_state_dict(model.cvae.state_dict())
-    model.eval()
-    ours = model.cvae.sample(partial, 4, torch.Generator().manual_seed(1))
+    with_defaults = CVAE(**OLDER_CONFIG).eval()  # what filling in CVAE()'s defaults would build
+    with_defaults.load_state_dict(loaded.cvae.state_dict())
+    loaded.eval()
+    ours = loaded.cvae.sample(partial, 4, torch.Generator().manual_seed(1))
     theirs = with_defaults.sample(partial, 4, torch.Generator().manual_seed(1))
     assert not torch.allclose(ours, theirs)  # pinned anchors would change its samples
+
+
+def test_the_shipped_checkpoint_is_the_default_model():
+    """The shipped model was trained with the default recipe: its stored config is CVAE()'s
+    defaults, complete, and it loads as that."""
+    from ggik.models import CVAE
+
+    stored = torch.load(PRETRAINED, weights_only=True)["hyper_parameters"]["model"]
+    assert stored == CVAE().config
+    model = GGIK.load_from_checkpoint(PRETRAINED)
+    assert model.cvae.config == CVAE().config
+    assert (model.cvae.hidden_channels, model.cvae.decoder_passes) == (32, 2)
 
 
 def test_fine_tune_the_shipped_model_with_the_default_objective(tmp_path):
