@@ -47,6 +47,7 @@ import ggik  # noqa: E402
 from ggik.evaluate import count_distinct  # noqa: E402
 from ggik.evaluate.report import markdown_table  # noqa: E402
 from ggik.metrics import is_success, pose_errors  # noqa: E402
+from ggik.models.inference import score_joints  # noqa: E402
 from ggik.robots import builtin_urdf_path  # noqa: E402
 from ggik.solve import IKSolver, random_restart_ik, refine  # noqa: E402
 from ggik.solve.solution import REFINED_TOL, sort_solutions  # noqa: E402
@@ -191,8 +192,7 @@ def _finish(robot, q, res_iterations, T, stages, name, S):
     """FK, errors and sorting as both solvers end; the row of the split table."""
 
     def rest():
-        T_ee = robot.fk(q)
-        pos, rot = pose_errors(T_ee, T[:, None])
+        T_ee, pos, rot = score_joints(robot, q, T)
         return sort_solutions(q, T_ee, pos, rot, robot.within_limits(q, tol=1e-6),
                               REFINED_TOL, refined=True)  # fmt: skip
 

@@ -264,14 +264,9 @@ def test_an_older_checkpoint_loads_as_it_was_trained(tmp_path):
 
     trained = dict(OLDER_CONFIG, **PREDATING_NEWER)
     model = GGIK(model=trained, data={"robots": ["panda"]})
-    hparams = {**dict(model.hparams), "model": dict(OLDER_CONFIG)}
-    ckpt = {
-        "state_dict": model.state_dict(),
-        "hyper_parameters": hparams,
-        "pytorch-lightning_version": lightning.__version__,
-    }
+    ckpt = {"state_dict": model.state_dict(), "pytorch-lightning_version": lightning.__version__}
     model.on_save_checkpoint(ckpt)
-    ckpt["hyper_parameters"] = hparams
+    ckpt["hyper_parameters"] = {**dict(model.hparams), "model": dict(OLDER_CONFIG)}
     torch.save(ckpt, tmp_path / "older.ckpt")
     assert "fix_anchors" not in torch.load(tmp_path / "older.ckpt")["hyper_parameters"]["model"]
     loaded = GGIK.load_from_checkpoint(tmp_path / "older.ckpt")
