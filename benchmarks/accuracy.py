@@ -87,6 +87,10 @@ VARIANTS: dict[str, list[str]] = {
     "width64": ["model.hidden_channels=64"],
     "batch64": ["data.batch_size=64"],
     "lr4e-3": ["optim.optimizer.lr=4e-3"],
+    "pose100": ["model.pose_weight=100"],
+    "passw": ["model.pass_weight=1.0"],  # deep supervision of the first decoder pass
+    "p3l2": ["model.decoder_passes=3", "model.decoder_layers=2"],  # same layer count as 2 x 3
+    "relu": ["model.layer_options={act:relu}"],  # a cheaper activation than SiLU
 }
 
 METRICS = {

@@ -224,6 +224,8 @@ def cvae_outputs(model, full, partial, z):
 
     kinds = dict.fromkeys(["mu_q", "sigma_q", "log_pi", "mu_p", "sigma_p"], "invariant")
     kinds.update(dict.fromkeys(["loss", "recon", "kl", "elbo"], "invariant"))
+    if model.pass_weight > 0 and model.decoder_passes > 1:
+        kinds["pass_recon"] = "invariant"
     kinds.update(decoded="point", samples="point")
     return fn, kinds
 
@@ -624,6 +626,32 @@ def test_decoder_passes_reuse_the_decoder_on_its_own_output():
     assert sum(p.numel() for p in model.parameters()) == sum(
         p.numel() for p in small_cvae(fix_anchors=True).parameters()
     )
+
+
+def test_pass_weight_adds_the_recon_of_each_earlier_pass():
+    full, partial = robot_batch()
+    base = small_cvae(decoder_passes=3, fix_anchors=True, pass_weight=0.0)
+    deep = small_cvae(decoder_passes=3, fix_anchors=True, pass_weight=0.5)
+    plain = base.loss(full, partial, generator=gen(3))
+    out = deep.loss(full, partial, generator=gen(3))
+    assert "pass_recon" not in plain
+    for key in ("recon", "kl", "elbo"):
+        assert_close(out[key], plain[key])
+    # by hand: the decoder's first two passes from the same z, each scored like recon (sigma 1)
+    g = deep._unpack(partial, "partial")
+    mu, sigma = deep.posterior(full)
+    eps = torch.randn((1, full.num_nodes, deep.latent_channels), generator=gen(3), dtype=mu.dtype)
+    x = torch.cat([mu + sigma * eps[0], g.h], -1)
+    pos, expected = g.pos, 0.0
+    for _ in range(2):
+        _, pos = deep.decoder(x, pos, g.edge_index, g.edge_feat, g.batch, fixed=g.known)
+        sq = (pos - full.pos).square().sum(-1)
+        expected = expected + 0.5 * scatter(sq, full.batch, dim=0, reduce="sum").mean()
+    assert_close(out["pass_recon"], expected)
+    assert_close(out["loss"], plain["loss"] + 0.5 * expected)
+    assert "pass_recon" not in small_cvae(pass_weight=0.5).loss(full, partial, generator=gen())
+    with pytest.raises(ValueError, match="pass_weight"):
+        CVAE(pass_weight=-1.0)
 
 
 def test_squared_distances_and_fixed_context_positions():

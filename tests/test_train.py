@@ -236,7 +236,7 @@ OLDER_CONFIG = {
 PREDATING_NEWER = {
     "fix_anchors": False, "decoder_layers": None, "encoder_layers": None, "pose_weight": 0.0,
     "mixture": "node", "recon_sigma": 1.0, "start": "origin", "decoder_passes": 1,
-    "squared_distances": False, "context_pos_updates": True,
+    "squared_distances": False, "context_pos_updates": True, "pass_weight": 0.0,
 }  # fmt: skip
 
 
@@ -284,13 +284,16 @@ def test_an_older_checkpoint_loads_as_it_was_trained(tmp_path):
 
 def test_the_shipped_checkpoint_is_the_default_model():
     """The shipped model was trained with the default recipe: its stored config is CVAE()'s
-    defaults, complete, and it loads as that."""
+    defaults (complete but for pass_weight, an option it predates, whose default it ran
+    with), and it loads as that."""
     from ggik.models import CVAE
 
     stored = torch.load(PRETRAINED, weights_only=True)["hyper_parameters"]["model"]
-    assert stored == CVAE().config
+    default = CVAE().config
+    assert "pass_weight" not in stored and default["pass_weight"] == 0.0
+    assert stored == {k: v for k, v in default.items() if k != "pass_weight"}
     model = GGIK.load_from_checkpoint(PRETRAINED)
-    assert model.cvae.config == CVAE().config
+    assert model.cvae.config == default
     assert (model.cvae.hidden_channels, model.cvae.decoder_passes) == (32, 2)
 
 

@@ -20,4 +20,5 @@ start: origin       # where the decoder starts unknown nodes: origin, or chain (
 decoder_passes: 2   # weight-shared decoder passes, each refining the previous positions
 encoder_layers: null  # null: num_layers
 squared_distances: false  # also give the GNNs the squared known distances
+pass_weight: 0.0    # + this x the recon of every earlier decoder pass (deep supervision)
 context_pos_updates: true  # the encoder and the prior move positions between layers (false: they only read distances)

@@ -171,7 +171,8 @@ class CVAE(nn.Module):
       (:func:`ggik.graph.joints_from_points`, differentiable) with the robot's FK: the error
       the samples are judged by, which weighs every point by how much it moves the end
       effector;
-    * ``loss`` = ``recon`` + ``beta`` * KL term (+ ``pose_weight`` * ``pose``), where the KL
+    * ``loss`` = ``recon`` + ``beta`` * KL term (+ ``pose_weight`` * ``pose``, +
+      ``pass_weight`` * ``pass_recon``, the ``recon`` of the earlier decoder passes), where the KL
       term is ``kl``, or with
       ``free_bits`` = :math:`\lambda > 0`, :math:`\max(\bar{KL}, \lambda)` times the mean node
       count, :math:`\bar{KL}` being the KL per node averaged over the batch;
@@ -230,6 +231,10 @@ class CVAE(nn.Module):
             layers like the decoder; ``False``: their positions stay as given (only distances
             enter, no coordinate networks are built), which makes a training step cheaper.
             (default: ``True``)
+        pass_weight (float): with ``decoder_passes`` > 1, the squared-error part of
+            ``recon`` for every earlier pass's positions, summed (``pass_recon``), is added to
+            ``loss`` with this weight (deep supervision of the passes; 0: only the last pass
+            is reconstructed). (default: 0.0)
 
     The defaults are the CPU training model, sized to learn in 16-19 minutes on 2 cores: 3
     EGNN layers of width 32, L = 16, K = 16, free bits 0.25, pinned anchors, the pose term
@@ -264,6 +269,7 @@ class CVAE(nn.Module):
         decoder_passes: int = 2,
         squared_distances: bool = False,
         context_pos_updates: bool = True,
+        pass_weight: float = 0.0,
     ):
         super().__init__()
         layer_class(arch)  # unknown names fail here, with the list of registered ones
@@ -304,6 +310,7 @@ class CVAE(nn.Module):
         self.decoder_passes = check_positive_int("decoder_passes", decoder_passes)
         self.squared_distances = check_bool("squared_distances", squared_distances)
         self.context_pos_updates = check_bool("context_pos_updates", context_pos_updates)
+        self.pass_weight = check_float("pass_weight", pass_weight, 0.0, math.inf)
 
         L, K = latent_channels, num_components
         common = dict(
@@ -349,6 +356,7 @@ class CVAE(nn.Module):
             "decoder_passes": self.decoder_passes,
             "squared_distances": self.squared_distances,
             "context_pos_updates": self.context_pos_updates,
+            "pass_weight": self.pass_weight,
         }
 
     def reset_parameters(self) -> None:
@@ -396,7 +404,7 @@ class CVAE(nn.Module):
             logits = pooled[g.batch]
         return logits.log_softmax(dim=-1), mu, self._scale(raw)
 
-    def _decode(self, z: Tensor, g: _Graph, replicas: int = 1) -> Tensor:
+    def _decode(self, z: Tensor, g: _Graph, replicas: int = 1, every_pass: bool = False):
         h, pos, edge_feat = g.h, g.pos, g.edge_feat
         edge_index, batch = g.edge_index, g.batch
         fixed = None
@@ -418,10 +426,13 @@ class CVAE(nn.Module):
             if replicas > 1:
                 pos = pos.repeat(replicas, 1)
         x = torch.cat([z, h], dim=-1)
+        passes = []
         for _ in range(self.decoder_passes):
             # later passes refine the previous pass's positions with the same weights
             _, pos = self.decoder(x, pos, edge_index, edge_feat, batch, fixed=fixed)
-        return pos
+            passes.append(pos)
+        # every_pass: the positions after each pass, the last one last
+        return passes if every_pass else pos
 
     def posterior(self, full: Data | Batch) -> tuple[Tensor, Tensor]:
         """q(z | G): ``(mu, sigma)``, each (N, latent_channels), for a complete graph (batch)."""
@@ -501,15 +512,17 @@ class CVAE(nn.Module):
             dtype=mu_q.dtype,
         )
         z, kl_graph = self._kl(gp, mu_q, sigma_q, log_pi, mu_p, sigma_p, eps)
-        pos_hat = self._decode(z[0], gp)
+        *earlier, pos_hat = self._decode(z[0], gp, every_pass=True)
 
-        sq_err = (pos_hat - gf.pos).square().sum(-1)  # (N,)
-        sse = scatter(sq_err, gf.batch, dim=0, dim_size=B, reduce="sum")
-        if self.anchor_weight != 1.0:
+        def errors(pos):
+            sq_err = (pos - gf.pos).square().sum(-1)  # (N,)
+            sse = scatter(sq_err, gf.batch, dim=0, dim_size=B, reduce="sum")
+            if self.anchor_weight == 1.0:
+                return sse, sse
             weight = torch.where(gp.known, self.anchor_weight, 1.0).to(sq_err.dtype)
-            weighted = scatter(weight * sq_err, gf.batch, dim=0, dim_size=B, reduce="sum")
-        else:
-            weighted = sse
+            return sse, scatter(weight * sq_err, gf.batch, dim=0, dim_size=B, reduce="sum")
+
+        sse, weighted = errors(pos_hat)
         log_sigma = self._log_recon_sigma(sse)
         inv_var = torch.exp(-2.0 * log_sigma)
         nodes_per_graph = N / B
@@ -527,6 +540,10 @@ class CVAE(nn.Module):
         )
         loss = recon + self.beta * kl_term
         out = {"recon": recon, "kl": kl, "elbo": elbo}
+        if self.pass_weight > 0.0 and earlier:
+            # deep supervision: every earlier pass's positions against the solution as well
+            out["pass_recon"] = sum(0.5 * inv_var * errors(p)[1].mean() for p in earlier)
+            loss = loss + self.pass_weight * out["pass_recon"]
         if self.pose_weight > 0.0:
             out["pose"] = pose_term(pos_hat, full, robots)
             loss = loss + self.pose_weight * out["pose"]

@@ -142,6 +142,7 @@ TUNABLE_OPTIONS = frozenset(
         "mixture",
         "start",
         "decoder_passes",
+        "pass_weight",
     }
 )
 
@@ -176,6 +177,7 @@ PREDATING_VALUES = {
     "decoder_passes": 1,
     "squared_distances": False,
     "context_pos_updates": True,
+    "pass_weight": 0.0,
 }
 
 
