@@ -426,12 +426,12 @@ class CVAE(nn.Module):
             if replicas > 1:
                 pos = pos.repeat(replicas, 1)
         x = torch.cat([z, h], dim=-1)
-        passes = []
+        passes = []  # every_pass: the positions after each pass, the last one last
         for _ in range(self.decoder_passes):
             # later passes refine the previous pass's positions with the same weights
             _, pos = self.decoder(x, pos, edge_index, edge_feat, batch, fixed=fixed)
-            passes.append(pos)
-        # every_pass: the positions after each pass, the last one last
+            if every_pass:
+                passes.append(pos)
         return passes if every_pass else pos
 
     def posterior(self, full: Data | Batch) -> tuple[Tensor, Tensor]:
@@ -514,12 +514,16 @@ class CVAE(nn.Module):
         z, kl_graph = self._kl(gp, mu_q, sigma_q, log_pi, mu_p, sigma_p, eps)
         *earlier, pos_hat = self._decode(z[0], gp, every_pass=True)
 
+        weight = None  # per node: anchor_weight on the known nodes, 1 elsewhere
+        if self.anchor_weight != 1.0:
+            weight = torch.where(gp.known, self.anchor_weight, 1.0).to(pos_hat.dtype)
+
         def errors(pos):
+            """(sse, weighted sse) per graph of decoded positions ``pos``."""
             sq_err = (pos - gf.pos).square().sum(-1)  # (N,)
             sse = scatter(sq_err, gf.batch, dim=0, dim_size=B, reduce="sum")
-            if self.anchor_weight == 1.0:
+            if weight is None:
                 return sse, sse
-            weight = torch.where(gp.known, self.anchor_weight, 1.0).to(sq_err.dtype)
             return sse, scatter(weight * sq_err, gf.batch, dim=0, dim_size=B, reduce="sum")
 
         sse, weighted = errors(pos_hat)
