@@ -3,6 +3,7 @@ W&B offline, DDP and bad input."""
 
 from __future__ import annotations
 
+import math
 import os
 import subprocess
 import sys
@@ -469,3 +470,45 @@ def test_thread_setting():
                 set_threads(bad)
     finally:
         torch.set_num_threads(before)
+
+
+def test_stable_cosine_schedule_holds_then_anneals():
+    """optim.scheduler.name=stable_cosine: the base rate for the first 1 - decay_fraction of
+    the run, then a cosine to eta_min; T_max null = the run's length; its state resumes it;
+    bad settings are refused by name."""
+    from ggik.training.module import StableCosineLR, _make_optim, check_optim
+
+    optim = {
+        "optimizer": {"name": "adamw", "lr": 2e-3},
+        "scheduler": {"name": "stable_cosine", "interval": "step", "T_max": None,
+                      "eta_min": 4e-5, "decay_fraction": 0.2},
+    }  # fmt: skip
+
+    def build():
+        return _make_optim([torch.zeros(1, requires_grad=True)], optim, lambda interval: 100)
+
+    def rates(optimizer, scheduler, steps):
+        out = []
+        for _ in range(steps):
+            out.append(optimizer.param_groups[0]["lr"])
+            optimizer.step()
+            scheduler.step()
+        return out
+
+    optimizer, scheduler, interval = build()
+    assert isinstance(scheduler, StableCosineLR) and scheduler.T_max == 100
+    assert interval == "step"
+    lrs = rates(optimizer, scheduler, 101)
+    assert lrs[:81] == [2e-3] * 81
+    decay = [4e-5 + (2e-3 - 4e-5) * (1 + math.cos(math.pi * k / 20)) / 2 for k in range(21)]
+    assert lrs[80:] == pytest.approx(decay, rel=1e-12)
+    # resumed from its state after 90 steps, it goes on with the same rates
+    optimizer, scheduler, _ = build()
+    rates(optimizer, scheduler, 90)
+    resumed_optimizer, resumed, _ = build()
+    resumed.load_state_dict(scheduler.state_dict())
+    resumed_optimizer.load_state_dict(optimizer.state_dict())
+    assert rates(resumed_optimizer, resumed, 11) == lrs[90:]
+    bad = {**optim, "scheduler": {**optim["scheduler"], "decay_fraction": 0.0}}
+    with pytest.raises(ValueError, match="decay_fraction must be a number in"):
+        check_optim(bad)

@@ -1,7 +1,7 @@
 # AdamW with the learning rate annealed along a cosine over the whole run (T_max: null = the
 # run's length in steps), best for short budgets such as the CPU default. Plain dicts, read by
 # ggik.training.GGIK: optimizer.name in {adamw, adam, sgd}, scheduler.name in
-# {step, cosine, exponential, none}; the other keys are the torch class's arguments.
+# {step, cosine, stable_cosine, exponential, none}; the other keys are the torch class's arguments.
 optimizer:
   name: adamw
   lr: 2.0e-3

@@ -1,6 +1,6 @@
 # AdamW with a step schedule: the paper's lr 3e-4, halved every 60 epochs. Plain dicts, read by
 # ggik.training.GGIK: optimizer.name in {adamw, adam, sgd}, scheduler.name in
-# {step, cosine, exponential, none}; the other keys are the torch class's arguments.
+# {step, cosine, stable_cosine, exponential, none}; the other keys are the torch class's arguments.
 optimizer:
   name: adamw
   lr: 3.0e-4

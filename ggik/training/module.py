@@ -66,10 +66,36 @@ class ValidationSettings:
 
 
 _OPTIMIZERS = {"adamw": torch.optim.AdamW, "adam": torch.optim.Adam, "sgd": torch.optim.SGD}
+
+
+class StableCosineLR(torch.optim.lr_scheduler.LRScheduler):
+    """The base rate for the first ``1 - decay_fraction`` of ``T_max`` steps, then a cosine
+    from it to ``eta_min`` over the rest (a "warmup-stable-decay" schedule without warmup);
+    ``eta_min`` after ``T_max``. Closed form, so its state is its settings and the step."""
+
+    def __init__(
+        self, optimizer, T_max: int, decay_fraction: float = 0.2, eta_min=0.0, last_epoch=-1
+    ):
+        if isinstance(T_max, bool) or not isinstance(T_max, int) or T_max < 1:
+            raise ValueError(f"T_max must be a positive integer, got {T_max!r}")
+        ok = isinstance(decay_fraction, (int, float)) and not isinstance(decay_fraction, bool)
+        if not (ok and 0.0 < decay_fraction <= 1.0):
+            raise ValueError(f"decay_fraction must be a number in (0, 1], got {decay_fraction!r}")
+        self.T_max, self.decay_fraction, self.eta_min = T_max, float(decay_fraction), eta_min
+        super().__init__(optimizer, last_epoch)
+
+    def get_lr(self) -> list[float]:
+        start = self.T_max * (1.0 - self.decay_fraction)
+        frac = min(1.0, max(0.0, (self.last_epoch - start) / (self.T_max - start)))
+        scale = 0.5 * (1.0 + math.cos(math.pi * frac))
+        return [self.eta_min + (base - self.eta_min) * scale for base in self.base_lrs]
+
+
 _SCHEDULERS = {
     "step": torch.optim.lr_scheduler.StepLR,
     "cosine": torch.optim.lr_scheduler.CosineAnnealingLR,
     "exponential": torch.optim.lr_scheduler.ExponentialLR,
+    "stable_cosine": StableCosineLR,
 }
 
 
@@ -143,7 +169,7 @@ def _make_optim(params, optim: Mapping, run_length):
         )
     if interval not in ("epoch", "step"):
         raise ValueError(f"optim.scheduler.interval must be epoch or step, not {interval!r}")
-    if sched_name == "cosine" and sched_cfg.get("T_max") is None:
+    if sched_name in ("cosine", "stable_cosine") and sched_cfg.get("T_max") is None:
         # anneal over the whole run: the trainer knows its length
         sched_cfg["T_max"] = max(1, run_length(interval))
     try:
@@ -209,9 +235,10 @@ class GGIK(pl.LightningModule):
     Args:
         model: keyword arguments of ``CVAE`` (``arch``, ``hidden_channels``, ...).
         optim: ``{"optimizer": {"name": adamw|adam|sgd, **kwargs}, "scheduler": {"name":
-            step|cosine|exponential|none, "interval": epoch|step, **kwargs}}``; the kwargs are
-            the torch class's; cosine with ``T_max=None`` anneals over the whole run. Given
-            parts replace those of :data:`DEFAULT_OPTIM` (None: all of it).
+            step|cosine|stable_cosine|exponential|none, "interval": epoch|step, **kwargs}}``;
+            the kwargs are the torch class's (:class:`StableCosineLR`'s for
+            ``stable_cosine``); cosine and stable_cosine with ``T_max=None`` anneal over the
+            whole run. Given parts replace those of :data:`DEFAULT_OPTIM` (None: all of it).
         data: description of the training data (robot list, seed; informational).
         val: options of :class:`ValidationSettings` (``num_samples``, ``pos_tol_mm``,
             ``rot_tol_deg``, ``seed``); the others keep their defaults.
