@@ -16,6 +16,7 @@ from .._options import call_with_options, check_options
 from ..data.problems import make_generator
 from ..metrics import M_TO_MM, RAD_TO_DEG, is_success
 from ..models.inference import points_to_joints, posterior_mean_points, sample_joints, score_joints
+from ..nn._utils import check_positive_int
 from ..robots import sample_uniform
 from .checkpoint import (
     CHECKPOINT_FORMAT,
@@ -76,8 +77,7 @@ class StableCosineLR(torch.optim.lr_scheduler.LRScheduler):
     def __init__(
         self, optimizer, T_max: int, decay_fraction: float = 0.2, eta_min=0.0, last_epoch=-1
     ):
-        if isinstance(T_max, bool) or not isinstance(T_max, int) or T_max < 1:
-            raise ValueError(f"T_max must be a positive integer, got {T_max!r}")
+        check_positive_int("T_max", T_max)
         ok = isinstance(decay_fraction, (int, float)) and not isinstance(decay_fraction, bool)
         if not (ok and 0.0 < decay_fraction <= 1.0):
             raise ValueError(f"decay_fraction must be a number in (0, 1], got {decay_fraction!r}")
