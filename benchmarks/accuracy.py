@@ -91,6 +91,14 @@ VARIANTS: dict[str, list[str]] = {
     "passw": ["model.pass_weight=1.0"],  # deep supervision of the first decoder pass
     "p3l2": ["model.decoder_passes=3", "model.decoder_layers=2"],  # same layer count as 2 x 3
     "relu": ["model.layer_options={act:relu}"],  # a cheaper activation than SiLU
+    "rot01": ["model.pose_rot_weight=0.1"],  # the pose term also counts the EE rotation
+    "rot001": ["model.pose_rot_weight=0.01"],
+    # the default's cosine with a linear rise of the rate over the first 300 steps
+    "warmup300": [
+        "optim=adamw_stable_cosine",
+        "optim.scheduler.decay_fraction=1.0",
+        "optim.scheduler.warmup=300",
+    ],
 }
 
 METRICS = {

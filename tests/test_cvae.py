@@ -484,6 +484,37 @@ def test_pose_weight_adds_the_pose_term_and_trains_every_parameter():
         CVAE(pose_weight=-1.0)
 
 
+def test_pose_rot_weight_adds_the_rotation_error_of_the_recovered_joints():
+    full, partial = robot_batch()
+    robots = _robots()
+    assert cvae_module.pose_term(full.pos, full, robots, rot_weight=0.5) < 1e-20
+    noisy = full.pos + 0.02 * torch.randn(full.pos.shape, generator=gen(3), dtype=torch.float64)
+    position_only = cvae_module.pose_term(noisy, full, robots)
+    got = cvae_module.pose_term(noisy, full, robots, rot_weight=0.5)
+    # oracle: the angle of each graph's rotation error, ||R - R_goal||_F^2 = 4 (1 - cos angle)
+    from ggik.graph import joints_from_points
+
+    table, extra = {r.name: r for r in robots}, 0.0
+    for b in range(full.num_graphs):
+        robot = table[full.robot_name[b]]
+        goal = full.T_goal[b]
+        q = joints_from_points(robot, noisy[full.ptr[b] : full.ptr[b + 1]], goal)
+        R_err = goal[:3, :3].T @ robot.fk(q)[:3, :3]
+        cos = ((R_err.trace() - 1.0) / 2.0).clamp(-1.0, 1.0)
+        extra += 0.5 * 0.5 * 4.0 * (1.0 - cos)
+    assert extra > 1e-8
+    assert_close(got, position_only + extra / full.num_graphs)
+
+    base = small_cvae(pose_weight=3.0).loss(full, partial, generator=gen(), robots=robots)
+    model = small_cvae(pose_weight=3.0, pose_rot_weight=0.5)
+    out = model.loss(full, partial, generator=gen(), robots=robots)
+    assert out["pose"] > base["pose"]
+    assert_close(out["loss"] - 3.0 * out["pose"], base["loss"] - 3.0 * base["pose"])
+    assert CVAE(**model.config).pose_rot_weight == 0.5
+    with pytest.raises(ValueError, match="pose_rot_weight"):
+        CVAE(pose_rot_weight=-0.1)
+
+
 # -- the study options: mixture per graph, likelihood scale, start, passes, edge inputs --------
 
 

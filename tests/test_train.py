@@ -238,6 +238,7 @@ PREDATING_NEWER = {
     "fix_anchors": False, "decoder_layers": None, "encoder_layers": None, "pose_weight": 0.0,
     "mixture": "node", "recon_sigma": 1.0, "start": "origin", "decoder_passes": 1,
     "squared_distances": False, "context_pos_updates": True, "pass_weight": 0.0,
+    "pose_rot_weight": 0.0,
 }  # fmt: skip
 
 
@@ -285,14 +286,15 @@ def test_an_older_checkpoint_loads_as_it_was_trained(tmp_path):
 
 def test_the_shipped_checkpoint_is_the_default_model():
     """The shipped model was trained with the default recipe: its stored config is CVAE()'s
-    defaults (complete but for pass_weight, an option it predates, whose default it ran
-    with), and it loads as that."""
+    defaults (complete but for pass_weight and pose_rot_weight, options it predates, whose
+    defaults it ran with), and it loads as that."""
     from ggik.models import CVAE
 
     stored = torch.load(PRETRAINED, weights_only=True)["hyper_parameters"]["model"]
     default = CVAE().config
-    assert "pass_weight" not in stored and default["pass_weight"] == 0.0
-    assert stored == {k: v for k, v in default.items() if k != "pass_weight"}
+    newer = ("pass_weight", "pose_rot_weight")
+    assert all(k not in stored and default[k] == 0.0 for k in newer)
+    assert stored == {k: v for k, v in default.items() if k not in newer}
     model = GGIK.load_from_checkpoint(PRETRAINED)
     assert model.cvae.config == default
     assert (model.cvae.hidden_channels, model.cvae.decoder_passes) == (32, 2)
@@ -511,4 +513,44 @@ def test_stable_cosine_schedule_holds_then_anneals():
     assert rates(resumed_optimizer, resumed, 11) == lrs[90:]
     bad = {**optim, "scheduler": {**optim["scheduler"], "decay_fraction": 0.0}}
     with pytest.raises(ValueError, match="decay_fraction must be a number in"):
+        check_optim(bad)
+
+
+def test_stable_cosine_warmup_rises_linearly_then_follows_the_schedule():
+    """warmup=W scales the first W steps' rates by (step + 1) / W; decay_fraction=1 is a
+    cosine over the whole run; a resume mid-warmup goes on with the same rates."""
+    from ggik.training.module import _make_optim, check_optim
+
+    optim = {
+        "optimizer": {"name": "adamw", "lr": 2e-3},
+        "scheduler": {"name": "stable_cosine", "interval": "step", "T_max": 100,
+                      "eta_min": 4e-5, "decay_fraction": 1.0, "warmup": 10},
+    }  # fmt: skip
+
+    def rates(optimizer, scheduler, steps):
+        out = []
+        for _ in range(steps):
+            out.append(optimizer.param_groups[0]["lr"])
+            optimizer.step()
+            scheduler.step()
+        return out
+
+    def build(config=optim):
+        return _make_optim([torch.zeros(1, requires_grad=True)], config, lambda interval: 100)
+
+    lrs = rates(*build()[:2], 101)
+    cosine = [4e-5 + (2e-3 - 4e-5) * (1 + math.cos(math.pi * k / 100)) / 2 for k in range(101)]
+    rise = [min(1.0, (k + 1) / 10) for k in range(101)]
+    assert lrs == pytest.approx([r * c for r, c in zip(rise, cosine, strict=True)], rel=1e-12)
+    assert lrs[0] == pytest.approx(2e-4, rel=1e-3) and lrs[9] == pytest.approx(cosine[9])
+    no_warmup = {**optim, "scheduler": {**optim["scheduler"], "warmup": 0}}
+    assert rates(*build(no_warmup)[:2], 101) == pytest.approx(cosine, rel=1e-12)
+    optimizer, scheduler, _ = build()
+    rates(optimizer, scheduler, 5)
+    resumed_optimizer, resumed, _ = build()
+    resumed.load_state_dict(scheduler.state_dict())
+    resumed_optimizer.load_state_dict(optimizer.state_dict())
+    assert rates(resumed_optimizer, resumed, 10) == pytest.approx(lrs[5:15], rel=1e-12)
+    bad = {**optim, "scheduler": {**optim["scheduler"], "warmup": -1}}
+    with pytest.raises(ValueError, match="warmup must be an integer >= 0"):
         check_optim(bad)

@@ -14,6 +14,7 @@ anchor_weight: 1.0
 fix_anchors: true   # the decoder keeps the known nodes (base, goal) where they are
 decoder_layers: null  # null: num_layers
 pose_weight: 10.0   # + 10 x the squared EE error (m^2) of the joints recovered from the decoding
+pose_rot_weight: 0.0  # the pose term also adds this (m^2) x |R - R_goal|_F^2 of the EE rotation
 mixture: graph      # graph: one mixture component per graph; node: each node draws its own
 recon_sigma: 1.0    # likelihood std (m) of the decoded positions, or learned
 start: origin       # where the decoder starts unknown nodes: origin, or chain (base-goal lines)

@@ -13,3 +13,4 @@ scheduler:
   T_max: null
   decay_fraction: 0.2
   eta_min: 4.0e-5
+  warmup: 0     # steps of a linear rise to the schedule's rate at the start (0: none)

@@ -170,7 +170,8 @@ class CVAE(nn.Module):
       joint angles :math:`\hat q` recovered from the decoded positions
       (:func:`ggik.graph.joints_from_points`, differentiable) with the robot's FK: the error
       the samples are judged by, which weighs every point by how much it moves the end
-      effector;
+      effector (with ``pose_rot_weight`` = :math:`w > 0`, plus :math:`\tfrac12 w \lVert
+      R(\hat q) - R_{goal} \rVert_F^2` for the rotation, see :func:`pose_term`);
     * ``loss`` = ``recon`` + ``beta`` * KL term (+ ``pose_weight`` * ``pose``, +
       ``pass_weight`` * ``pass_recon``, the ``recon`` of the earlier decoder passes), where the KL
       term is ``kl``, or with
@@ -235,6 +236,10 @@ class CVAE(nn.Module):
             ``recon`` for every earlier pass's positions, summed (``pass_recon``), is added to
             ``loss`` with this weight (deep supervision of the passes; 0: only the last pass
             is reconstructed). (default: 0.0)
+        pose_rot_weight (float): the ``pose`` term also counts the end-effector rotation: it
+            adds this weight (m²) times :math:`\lVert R(\hat q) - R_{goal} \rVert_F^2`
+            (:math:`\approx 2\theta^2` for a small angle :math:`\theta`) to the squared position
+            error (0: position only). (default: 0.0)
 
     The defaults are the CPU training model, sized to learn in 16-19 minutes on 2 cores: 3
     EGNN layers of width 32, L = 16, K = 16, free bits 0.25, pinned anchors, the pose term
@@ -270,6 +275,7 @@ class CVAE(nn.Module):
         squared_distances: bool = False,
         context_pos_updates: bool = True,
         pass_weight: float = 0.0,
+        pose_rot_weight: float = 0.0,
     ):
         super().__init__()
         layer_class(arch)  # unknown names fail here, with the list of registered ones
@@ -311,6 +317,7 @@ class CVAE(nn.Module):
         self.squared_distances = check_bool("squared_distances", squared_distances)
         self.context_pos_updates = check_bool("context_pos_updates", context_pos_updates)
         self.pass_weight = check_float("pass_weight", pass_weight, 0.0, math.inf)
+        self.pose_rot_weight = check_float("pose_rot_weight", pose_rot_weight, 0.0, math.inf)
 
         L, K = latent_channels, num_components
         common = dict(
@@ -357,6 +364,7 @@ class CVAE(nn.Module):
             "squared_distances": self.squared_distances,
             "context_pos_updates": self.context_pos_updates,
             "pass_weight": self.pass_weight,
+            "pose_rot_weight": self.pose_rot_weight,
         }
 
     def reset_parameters(self) -> None:
@@ -549,7 +557,7 @@ class CVAE(nn.Module):
             out["pass_recon"] = sum(0.5 * inv_var * errors(p)[1].mean() for p in earlier)
             loss = loss + self.pass_weight * out["pass_recon"]
         if self.pose_weight > 0.0:
-            out["pose"] = pose_term(pos_hat, full, robots)
+            out["pose"] = pose_term(pos_hat, full, robots, self.pose_rot_weight)
             loss = loss + self.pose_weight * out["pose"]
         return {"loss": loss, **out}
 
@@ -634,11 +642,13 @@ def _robot_table(robots) -> dict:
     )
 
 
-def pose_term(decoded: Tensor, full: Data | Batch, robots) -> Tensor:
-    r"""Mean over graphs of :math:`\tfrac12 \lVert t(\hat q) - t_{goal} \rVert^2`, with
-    :math:`\hat q` = ``joints_from_points`` of the decoded positions (N, 3) of ``full``'s graphs
-    and :math:`t` the end-effector position of the robot's FK; differentiable in ``decoded``.
-    ``full`` supplies the graph layout, ``T_goal`` and ``robot_name``; ``robots`` the robots."""
+def pose_term(decoded: Tensor, full: Data | Batch, robots, rot_weight: float = 0.0) -> Tensor:
+    r"""Mean over graphs of :math:`\tfrac12 \big(\lVert t(\hat q) - t_{goal} \rVert^2 + w
+    \lVert R(\hat q) - R_{goal} \rVert_F^2\big)`, with :math:`\hat q` = ``joints_from_points``
+    of the decoded positions (N, 3) of ``full``'s graphs, :math:`t` and :math:`R` the
+    end-effector position and rotation of the robot's FK and :math:`w` = ``rot_weight`` (m²;
+    0: position only); differentiable in ``decoded``. ``full`` supplies the graph layout,
+    ``T_goal`` and ``robot_name``; ``robots`` the robots."""
     from ..graph import joints_from_points
 
     table = _robot_table(robots)
@@ -660,5 +670,8 @@ def pose_term(decoded: Tensor, full: Data | Batch, robots) -> Tensor:
         if robot.A_R.device != pos.device:
             robot = robot.to(pos.device)  # fk and recovery run in pos's dtype by themselves
         q = joints_from_points(robot, pos, goal, validate=False)
-        total = total + (robot.fk(q)[:, :3, 3] - goal[:, :3, 3]).square().sum()
+        T = robot.fk(q)
+        total = total + (T[:, :3, 3] - goal[:, :3, 3]).square().sum()
+        if rot_weight > 0.0:
+            total = total + rot_weight * (T[:, :3, :3] - goal[:, :3, :3]).square().sum()
     return 0.5 * total / len(names)

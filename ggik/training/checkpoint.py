@@ -143,6 +143,7 @@ TUNABLE_OPTIONS = frozenset(
         "start",
         "decoder_passes",
         "pass_weight",
+        "pose_rot_weight",
     }
 )
 
@@ -178,6 +179,7 @@ PREDATING_VALUES = {
     "squared_distances": False,
     "context_pos_updates": True,
     "pass_weight": 0.0,
+    "pose_rot_weight": 0.0,
 }
 
 

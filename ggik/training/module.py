@@ -71,24 +71,35 @@ _OPTIMIZERS = {"adamw": torch.optim.AdamW, "adam": torch.optim.Adam, "sgd": torc
 
 class StableCosineLR(torch.optim.lr_scheduler.LRScheduler):
     """The base rate for the first ``1 - decay_fraction`` of ``T_max`` steps, then a cosine
-    from it to ``eta_min`` over the rest (a "warmup-stable-decay" schedule without warmup);
-    ``eta_min`` after ``T_max``. Closed form, so its state is its settings and the step."""
+    from it to ``eta_min`` over the rest (``decay_fraction=1``: a cosine over the whole run);
+    ``eta_min`` after ``T_max``. With ``warmup`` > 0 the rate of the first ``warmup`` steps is
+    scaled by (step + 1) / ``warmup``, a linear rise to the schedule. Closed form, so its
+    state is its settings and the step."""
 
     def __init__(
-        self, optimizer, T_max: int, decay_fraction: float = 0.2, eta_min=0.0, last_epoch=-1
+        self,
+        optimizer,
+        T_max: int,
+        decay_fraction: float = 0.2,
+        eta_min=0.0,
+        warmup: int = 0,
+        last_epoch=-1,
     ):
         check_positive_int("T_max", T_max)
         ok = isinstance(decay_fraction, (int, float)) and not isinstance(decay_fraction, bool)
         if not (ok and 0.0 < decay_fraction <= 1.0):
             raise ValueError(f"decay_fraction must be a number in (0, 1], got {decay_fraction!r}")
+        check_positive_int("warmup", warmup, minimum=0)
         self.T_max, self.decay_fraction, self.eta_min = T_max, float(decay_fraction), eta_min
+        self.warmup = warmup
         super().__init__(optimizer, last_epoch)
 
     def get_lr(self) -> list[float]:
         start = self.T_max * (1.0 - self.decay_fraction)
         frac = min(1.0, max(0.0, (self.last_epoch - start) / (self.T_max - start)))
         scale = 0.5 * (1.0 + math.cos(math.pi * frac))
-        return [self.eta_min + (base - self.eta_min) * scale for base in self.base_lrs]
+        rise = min(1.0, (self.last_epoch + 1) / self.warmup) if self.warmup else 1.0
+        return [rise * (self.eta_min + (base - self.eta_min) * scale) for base in self.base_lrs]
 
 
 _SCHEDULERS = {
