@@ -474,6 +474,16 @@ def test_thread_setting():
         torch.set_num_threads(before)
 
 
+def _rates(optimizer, scheduler, steps):
+    """The learning rate of each of ``steps`` optimizer steps, the scheduler stepping after."""
+    out = []
+    for _ in range(steps):
+        out.append(optimizer.param_groups[0]["lr"])
+        optimizer.step()
+        scheduler.step()
+    return out
+
+
 def test_stable_cosine_schedule_holds_then_anneals():
     """optim.scheduler.name=stable_cosine: the base rate for the first 1 - decay_fraction of
     the run, then a cosine to eta_min; T_max null = the run's length; its state resumes it;
@@ -489,28 +499,20 @@ def test_stable_cosine_schedule_holds_then_anneals():
     def build():
         return _make_optim([torch.zeros(1, requires_grad=True)], optim, lambda interval: 100)
 
-    def rates(optimizer, scheduler, steps):
-        out = []
-        for _ in range(steps):
-            out.append(optimizer.param_groups[0]["lr"])
-            optimizer.step()
-            scheduler.step()
-        return out
-
     optimizer, scheduler, interval = build()
     assert isinstance(scheduler, StableCosineLR) and scheduler.T_max == 100
     assert interval == "step"
-    lrs = rates(optimizer, scheduler, 101)
+    lrs = _rates(optimizer, scheduler, 101)
     assert lrs[:81] == [2e-3] * 81
     decay = [4e-5 + (2e-3 - 4e-5) * (1 + math.cos(math.pi * k / 20)) / 2 for k in range(21)]
     assert lrs[80:] == pytest.approx(decay, rel=1e-12)
     # resumed from its state after 90 steps, it goes on with the same rates
     optimizer, scheduler, _ = build()
-    rates(optimizer, scheduler, 90)
+    _rates(optimizer, scheduler, 90)
     resumed_optimizer, resumed, _ = build()
     resumed.load_state_dict(scheduler.state_dict())
     resumed_optimizer.load_state_dict(optimizer.state_dict())
-    assert rates(resumed_optimizer, resumed, 11) == lrs[90:]
+    assert _rates(resumed_optimizer, resumed, 11) == lrs[90:]
     bad = {**optim, "scheduler": {**optim["scheduler"], "decay_fraction": 0.0}}
     with pytest.raises(ValueError, match="decay_fraction must be a number in"):
         check_optim(bad)
@@ -527,30 +529,22 @@ def test_stable_cosine_warmup_rises_linearly_then_follows_the_schedule():
                       "eta_min": 4e-5, "decay_fraction": 1.0, "warmup": 10},
     }  # fmt: skip
 
-    def rates(optimizer, scheduler, steps):
-        out = []
-        for _ in range(steps):
-            out.append(optimizer.param_groups[0]["lr"])
-            optimizer.step()
-            scheduler.step()
-        return out
-
     def build(config=optim):
         return _make_optim([torch.zeros(1, requires_grad=True)], config, lambda interval: 100)
 
-    lrs = rates(*build()[:2], 101)
+    lrs = _rates(*build()[:2], 101)
     cosine = [4e-5 + (2e-3 - 4e-5) * (1 + math.cos(math.pi * k / 100)) / 2 for k in range(101)]
     rise = [min(1.0, (k + 1) / 10) for k in range(101)]
     assert lrs == pytest.approx([r * c for r, c in zip(rise, cosine, strict=True)], rel=1e-12)
     assert lrs[0] == pytest.approx(2e-4, rel=1e-3) and lrs[9] == pytest.approx(cosine[9])
     no_warmup = {**optim, "scheduler": {**optim["scheduler"], "warmup": 0}}
-    assert rates(*build(no_warmup)[:2], 101) == pytest.approx(cosine, rel=1e-12)
+    assert _rates(*build(no_warmup)[:2], 101) == pytest.approx(cosine, rel=1e-12)
     optimizer, scheduler, _ = build()
-    rates(optimizer, scheduler, 5)
+    _rates(optimizer, scheduler, 5)
     resumed_optimizer, resumed, _ = build()
     resumed.load_state_dict(scheduler.state_dict())
     resumed_optimizer.load_state_dict(optimizer.state_dict())
-    assert rates(resumed_optimizer, resumed, 10) == pytest.approx(lrs[5:15], rel=1e-12)
+    assert _rates(resumed_optimizer, resumed, 10) == pytest.approx(lrs[5:15], rel=1e-12)
     bad = {**optim, "scheduler": {**optim["scheduler"], "warmup": -1}}
     with pytest.raises(ValueError, match="warmup must be an integer >= 0"):
         check_optim(bad)
