@@ -99,6 +99,7 @@ VARIANTS: dict[str, list[str]] = {
         "optim.scheduler.decay_fraction=1.0",
         "optim.scheduler.warmup=300",
     ],
+    "wd01": ["optim.optimizer.weight_decay=0.1"],
 }
 
 METRICS = {
