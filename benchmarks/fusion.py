@@ -140,13 +140,12 @@ def main() -> None:
     layers = [_layer_params(conv) for conv in gnn.convs]
     B, n = g.num_graphs, g.num_nodes // g.num_graphs
 
-    # dense edge features: the edge list of a complete graph, in its row-major order
-    src, dst = g.edge_index
-    local_i, local_j = dst % n, src % n
-    dense_feat = torch.zeros(B, n, n, g.edge_feat.size(1))
-    dense_feat[dst // n, local_i, local_j] = g.edge_feat
     if g.edge_index.size(1) != B * n * (n - 1):
         raise SystemExit("the benchmark needs complete graphs of one size")
+    # dense edge features: each edge's features at (graph, target, source), zeros on the diagonal
+    src, dst = g.edge_index
+    dense_feat = torch.zeros(B, n, n, g.edge_feat.size(1))
+    dense_feat[dst // n, dst % n, src % n] = g.edge_feat
 
     def module():
         return gnn(h, g.pos, g.edge_index, g.edge_feat, g.batch, fixed=fixed)[1]
@@ -175,7 +174,7 @@ def main() -> None:
                 return f(c)
 
             (run().sum()).backward()
-            compile_s[name] = time.perf_counter() - t0
+            compile_s[f"{name} compiled"] = time.perf_counter() - t0
             err = (run() - reference).abs().max().item()
             if not err < 1e-4:
                 raise SystemExit(f"compiled {name} differs from the module by {err:.2e}")
@@ -212,8 +211,7 @@ def main() -> None:
     print(f"{'variant':18s} {'ms':>8s} {'x module':>9s} {'compile s':>10s}")
     for name, ts in times.items():
         med = statistics.median(ts)
-        cs = compile_s.get(name.replace(" compiled", "")) if "compiled" in name else None
-        compiled = "" if cs is None else f"{cs:10.1f}"
+        compiled = f"{compile_s[name]:10.1f}" if name in compile_s else ""
         print(f"{name:18s} {med * 1e3:8.2f} {base / med:9.2f} {compiled}")
 
 

@@ -484,6 +484,17 @@ def _rates(optimizer, scheduler, steps):
     return out
 
 
+def _resumed(build, steps):
+    """A fresh (optimizer, scheduler) from ``build()`` loaded with the state of another pair
+    after ``steps`` steps, as a resumed run restores them."""
+    optimizer, scheduler, _ = build()
+    _rates(optimizer, scheduler, steps)
+    resumed_optimizer, resumed, _ = build()
+    resumed.load_state_dict(scheduler.state_dict())
+    resumed_optimizer.load_state_dict(optimizer.state_dict())
+    return resumed_optimizer, resumed
+
+
 def test_stable_cosine_schedule_holds_then_anneals():
     """optim.scheduler.name=stable_cosine: the base rate for the first 1 - decay_fraction of
     the run, then a cosine to eta_min; T_max null = the run's length; its state resumes it;
@@ -507,12 +518,7 @@ def test_stable_cosine_schedule_holds_then_anneals():
     decay = [4e-5 + (2e-3 - 4e-5) * (1 + math.cos(math.pi * k / 20)) / 2 for k in range(21)]
     assert lrs[80:] == pytest.approx(decay, rel=1e-12)
     # resumed from its state after 90 steps, it goes on with the same rates
-    optimizer, scheduler, _ = build()
-    _rates(optimizer, scheduler, 90)
-    resumed_optimizer, resumed, _ = build()
-    resumed.load_state_dict(scheduler.state_dict())
-    resumed_optimizer.load_state_dict(optimizer.state_dict())
-    assert _rates(resumed_optimizer, resumed, 11) == lrs[90:]
+    assert _rates(*_resumed(build, 90), 11) == lrs[90:]
     bad = {**optim, "scheduler": {**optim["scheduler"], "decay_fraction": 0.0}}
     with pytest.raises(ValueError, match="decay_fraction must be a number in"):
         check_optim(bad)
@@ -539,12 +545,7 @@ def test_stable_cosine_warmup_rises_linearly_then_follows_the_schedule():
     assert lrs[0] == pytest.approx(2e-4, rel=1e-3) and lrs[9] == pytest.approx(cosine[9])
     no_warmup = {**optim, "scheduler": {**optim["scheduler"], "warmup": 0}}
     assert _rates(*build(no_warmup)[:2], 101) == pytest.approx(cosine, rel=1e-12)
-    optimizer, scheduler, _ = build()
-    _rates(optimizer, scheduler, 5)
-    resumed_optimizer, resumed, _ = build()
-    resumed.load_state_dict(scheduler.state_dict())
-    resumed_optimizer.load_state_dict(optimizer.state_dict())
-    assert _rates(resumed_optimizer, resumed, 10) == pytest.approx(lrs[5:15], rel=1e-12)
+    assert _rates(*_resumed(build, 5), 10) == pytest.approx(lrs[5:15], rel=1e-12)
     bad = {**optim, "scheduler": {**optim["scheduler"], "warmup": -1}}
     with pytest.raises(ValueError, match="warmup must be an integer >= 0"):
         check_optim(bad)
