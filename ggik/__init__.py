@@ -7,6 +7,7 @@ turned back into joint angles. See README.md for the commands.
 
 from __future__ import annotations
 
+from ._numerics import defer_dynamo as _defer_dynamo
 from ._numerics import warm_up_trig as _warm_up_trig
 from .robots import Robot, RobotError, list_robots, load_robot
 
@@ -15,6 +16,7 @@ __version__ = "0.1.0"
 __all__ = ["Robot", "RobotError", "list_robots", "load_robot", "GGIK", "IKSolver", "__version__"]
 
 _warm_up_trig()
+_defer_dynamo()  # before the first torch_geometric import: see ggik._numerics
 
 _LAZY = {"GGIK": ("ggik.training", "GGIK"), "IKSolver": ("ggik.solve", "IKSolver")}
 

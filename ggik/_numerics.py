@@ -1,9 +1,13 @@
-"""Process-level numerics helpers: threads, allocator settings, a trig warm-up."""
+"""Process-level helpers: threads, allocator settings, a trig warm-up, a deferred import."""
 
 from __future__ import annotations
 
 import ctypes
+import importlib
+import importlib.util
 import os
+import sys
+import types
 
 import torch
 
@@ -61,3 +65,60 @@ def set_threads(option) -> int:
             raise ValueError(f"threads must be a positive integer or auto, got {option!r}")
     torch.set_num_threads(n)
     return n
+
+
+class _Deferred(types.ModuleType):
+    """Stands in ``sys.modules`` for a module that is not imported yet: an ``import`` of it
+    returns this stand-in at no cost, and the first attribute read imports the real module,
+    which then replaces the stand-in everywhere it is looked up (``sys.modules``, the parent
+    package's attribute)."""
+
+    # dunder names that import the real module; other dunders are what code that walks
+    # sys.modules probes (inspect.getmodule reads every module's __file__, also in the middle
+    # of torch's own imports, where importing torch._dynamo would be circular)
+    _LOADING_DUNDERS = ("__path__", "__all__")
+
+    def __init__(self, name: str, spec):
+        super().__init__(name)
+        self.__spec__ = spec  # what the import system and find_spec read of a loaded module
+        self.__file__ = spec.origin
+
+    def _real(self) -> types.ModuleType:
+        name = self.__name__
+        if sys.modules.get(name) is self:
+            del sys.modules[name]
+        parent, _, child = name.rpartition(".")
+        if parent and getattr(sys.modules.get(parent), "__dict__", {}).get(child) is self:
+            delattr(sys.modules[parent], child)
+        return importlib.import_module(name)
+
+    def __getattr__(self, attr):
+        if attr.startswith("__") and attr.endswith("__") and attr not in self._LOADING_DUNDERS:
+            raise AttributeError(attr)
+        return getattr(self._real(), attr)
+
+    def __dir__(self):
+        return dir(self._real())
+
+
+def defer_dynamo() -> bool:
+    """Defer ``torch._dynamo`` (torch's compiler front end) until something uses it.
+
+    torch itself imports it lazily, but torch_geometric imports it at its own import, for a
+    check that only matters for ``torch.compile``d models; that import is 2-3 s of a
+    4-8 s start-up of the solver here. Called by ``import ggik`` (before any PyG import):
+    from then on ``import torch._dynamo`` costs nothing and the first use of any of its
+    attributes (``torch.compile``, PyG's compile checks, Lightning's) imports it for real.
+    A no-op where it is imported already.
+
+    Returns:
+        whether the stand-in was installed.
+    """
+    name = "torch._dynamo"
+    if name in sys.modules:
+        return False
+    spec = importlib.util.find_spec(name)
+    if spec is None:
+        return False
+    sys.modules[name] = _Deferred(name, spec)
+    return True

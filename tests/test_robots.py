@@ -532,3 +532,46 @@ def test_wrong_q_shape_is_a_clear_error(panda64):
             fn(torch.tensor(0.0))
     with pytest.raises(TypeError, match="torch.Tensor"):
         panda64.fk([0.0] * 7)
+
+
+def test_builtin_chain_table_is_what_the_urdfs_give(tmp_path):
+    """load_robot reads the built-in robots from ggik/robots/urdf/chains.json (no URDF reader
+    import); the table must be exactly what read_chain reads from the shipped URDFs."""
+    import json
+
+    from ggik.robots import _BUILTIN, _builtin_chains, load_robot, read_chain, write_builtin_chains
+    from ggik.robots.urdf_chain import chain_from_dict
+
+    table = _builtin_chains()
+    assert sorted(table) == sorted(_BUILTIN)
+    for name, (base, ee) in _BUILTIN.items():
+        want = read_chain(builtin_urdf_path(name), base, ee)
+        got = chain_from_dict(table[name])
+        assert (got.name, got.base_link, got.ee_link) == (want.name, want.base_link, want.ee_link)
+        assert len(got.joints) == len(want.joints)
+        for a, b in zip(got.joints, want.joints, strict=True):
+            assert (a.name, a.lower, a.upper) == (b.name, b.lower, b.upper)
+            assert np.array_equal(a.T_prev_joint, b.T_prev_joint)
+            assert np.array_equal(a.axis, b.axis)
+        assert np.array_equal(got.T_last_ee, want.T_last_ee)
+        # and the robots are the same: FK of either, bit for bit
+        q = load_robot(name).sample(16, torch.Generator().manual_seed(0), dtype=torch.float64)
+        fk_table = load_robot(name).double().fk(q)
+        fk_urdf = ggik.Robot(want, source=name, name=name).double().fk(q)
+        assert torch.equal(fk_table, fk_urdf)
+    # the shipped file is what write_builtin_chains writes (rerun it after editing a URDF)
+    written = write_builtin_chains(tmp_path / "chains.json")
+    shipped = builtin_urdf_path("panda").with_name("chains.json")
+    assert written.read_text() == shipped.read_text()
+    assert json.loads(written.read_text()) == table
+
+
+def test_builtin_robot_with_other_links_reads_the_urdf():
+    from ggik.robots import load_robot
+
+    full = load_robot("panda")
+    # a different end link is not in the table: read from the URDF (the same 7 joints)
+    short = load_robot("panda", ee_link="panda_link7")
+    assert short.dof == full.dof and short.ee_link == "panda_link7"
+    same = load_robot("panda", base_link="panda_link0", ee_link="panda_link8")
+    assert torch.equal(same.lower, full.lower) and same.ee_link == full.ee_link

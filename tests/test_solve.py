@@ -678,3 +678,61 @@ def test_solve_benchmark_stage_split_times_the_real_pipeline(monkeypatch):
     monkeypatch.setattr(bench, "refine", lambda robot, q, T: one_step(robot, q, T, max_iters=1))
     with pytest.raises(AssertionError, match="differs from IKSolver.solve"):
         bench.split_ggik(solver, robot, T, 4, seed=0)
+
+
+DEFERRED_IMPORTS = """
+import sys
+import ggik, torch
+
+def dynamo():
+    return type(sys.modules["torch._dynamo"]).__name__
+
+assert dynamo() == "_Deferred", dynamo()
+solver = ggik.IKSolver.pretrained()
+sol = solver.solve("panda", [[0, 1, 0, 0.4], [1, 0, 0, 0.1], [0, 0, -1, 0.5], [0, 0, 0, 1]],
+                   num_samples=8, k=2, refine=True)
+assert bool(sol.success.all())
+# neither the compiler front end nor the URDF reader (trimesh, scipy) was imported for it
+assert dynamo() == "_Deferred", ("solve", dynamo())
+assert not [m for m in ("yourdfpy", "trimesh") if m in sys.modules]
+# code that walks sys.modules reading dunders does not import it (inspect.getmodule does so
+# in the middle of torch.distributed's imports, where importing it would be circular)
+import inspect
+import torch.distributed.tensor
+assert inspect.getmodule(ggik.load_robot).__name__ == "ggik.robots"
+assert dynamo() == "_Deferred", ("walk", dynamo())
+# the first use imports torch._dynamo for real, and everything that uses it works
+import torch._dynamo
+assert torch._dynamo.is_compiling() is False and dynamo() == "module"
+f = torch.compile(lambda x: torch.sin(x) + 1, backend="eager")
+x = torch.linspace(0, 1, 5)
+assert torch.equal(f(x), torch.sin(x) + 1)
+import torch_geometric
+assert torch_geometric.is_torch_instance(torch.nn.Linear(1, 1), torch.nn.Module)
+print("ok")
+"""
+
+SUBMODULE_FIRST = """
+import sys
+import ggik
+import torch._dynamo.config as config  # a submodule before any attribute of the package
+assert hasattr(config, "cache_size_limit")
+assert type(sys.modules["torch._dynamo"]).__name__ == "module"
+import torch
+assert torch._dynamo is sys.modules["torch._dynamo"] and torch._dynamo.config is config
+print("ok")
+"""
+
+
+@pytest.mark.parametrize("script", [DEFERRED_IMPORTS, SUBMODULE_FIRST], ids=["solve", "submodule"])
+def test_the_solver_starts_without_the_compiler_and_urdf_imports(tmp_path, script):
+    """import ggik defers torch._dynamo (torch_geometric imports it eagerly: 2-3 s) and the
+    built-in robots load from their chain table, without yourdfpy (~2 s); torch.compile,
+    PyG's compile checks and a submodule import still get the real module."""
+    if script is DEFERRED_IMPORTS and not pretrained_path().is_file():
+        pytest.skip("no shipped checkpoint in this checkout")
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                         cwd=tmp_path, env=env)  # fmt: skip
+    assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-3000:]
+    assert out.stdout.strip().splitlines()[-1] == "ok"

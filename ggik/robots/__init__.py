@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import json
 import os
+from functools import cache
 from importlib import resources
 from pathlib import Path
 
 from .robot import Robot, sample_uniform
-from .urdf_chain import RobotError, read_chain
+from .urdf_chain import RobotError, chain_from_dict, chain_to_dict, read_chain
 
 __all__ = [
     "Robot",
@@ -16,6 +18,7 @@ __all__ = [
     "list_robots",
     "builtin_urdf_path",
     "sample_uniform",
+    "write_builtin_chains",
 ]
 
 # Built-in robots: name -> (base_link, ee_link) of the shipped kinematics-only URDF.
@@ -28,6 +31,12 @@ _BUILTIN = {
 }
 
 
+# The built-in robots' chains as read_chain reads them from their URDFs, so that loading one
+# skips the URDF reader's import (yourdfpy imports trimesh and scipy: about 2 s). Written by
+# write_builtin_chains; tests/test_robots.py checks it against the URDFs.
+_BUILTIN_CHAINS = "chains.json"
+
+
 def list_robots() -> list[str]:
     """Names of the built-in robots, sorted."""
     return sorted(_BUILTIN)
@@ -38,6 +47,27 @@ def builtin_urdf_path(name: str) -> Path:
     if name not in _BUILTIN:
         raise RobotError(f"unknown robot {name!r}; built-in robots: {', '.join(list_robots())}")
     return Path(str(resources.files("ggik.robots") / "urdf" / f"{name}.urdf"))
+
+
+def write_builtin_chains(path: str | Path | None = None) -> Path:
+    """Read every built-in robot's URDF (with its design-table links) and write the chains
+    to ``path`` (default: the package's own table, ``ggik/robots/urdf/chains.json``, which
+    :func:`load_robot` reads instead of the URDF). Run after changing a built-in URDF:
+    ``python -c "import ggik.robots as r; r.write_builtin_chains()"``."""
+    path = Path(path) if path is not None else builtin_urdf_path("panda").with_name(_BUILTIN_CHAINS)
+    table = {
+        name: chain_to_dict(read_chain(builtin_urdf_path(name), base, ee))
+        for name, (base, ee) in sorted(_BUILTIN.items())
+    }
+    rows = ",\n".join(f" {json.dumps(name)}: {json.dumps(chain)}" for name, chain in table.items())
+    path.write_text("{\n" + rows + "\n}\n")  # a robot per line
+    return path
+
+
+@cache
+def _builtin_chains() -> dict:
+    path = builtin_urdf_path("panda").with_name(_BUILTIN_CHAINS)
+    return json.loads(path.read_text()) if path.is_file() else {}
 
 
 def load_robot(
@@ -60,7 +90,11 @@ def load_robot(
     key = os.fspath(name_or_path)
     if key in _BUILTIN and not Path(key).is_file():
         base, ee = _BUILTIN[key]
-        chain = read_chain(builtin_urdf_path(key), base_link or base, ee_link or ee)
+        table = _builtin_chains()
+        if key in table and base_link in (None, base) and ee_link in (None, ee):
+            chain = chain_from_dict(table[key])  # what read_chain reads, without its import
+        else:
+            chain = read_chain(builtin_urdf_path(key), base_link or base, ee_link or ee)
         return Robot(chain, source=key, name=key)
     path = Path(key).expanduser()
     if path.is_dir():

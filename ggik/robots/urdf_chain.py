@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["RobotError", "ChainJoint", "Chain", "read_chain"]
+__all__ = ["RobotError", "ChainJoint", "Chain", "read_chain", "chain_to_dict", "chain_from_dict"]
 
 _REVOLUTE = ("revolute", "continuous")
 
@@ -187,3 +187,39 @@ def read_chain(path: str | Path, base_link: str | None = None, ee_link: str | No
         joints=tuple(joints),
         T_last_ee=T_acc,
     )
+
+
+def chain_to_dict(chain: Chain) -> dict:
+    """``chain`` as plain JSON values (floats round-trip exactly through ``json``)."""
+    return {
+        "name": chain.name,
+        "base_link": chain.base_link,
+        "ee_link": chain.ee_link,
+        "joints": [
+            {
+                "name": j.name,
+                "T_prev_joint": j.T_prev_joint.tolist(),
+                "axis": j.axis.tolist(),
+                "lower": j.lower,
+                "upper": j.upper,
+            }
+            for j in chain.joints
+        ],
+        "T_last_ee": chain.T_last_ee.tolist(),
+    }
+
+
+def chain_from_dict(d: dict) -> Chain:
+    """The :class:`Chain` that :func:`chain_to_dict` wrote."""
+    joints = tuple(
+        ChainJoint(
+            j["name"],
+            np.array(j["T_prev_joint"], dtype=np.float64),
+            np.array(j["axis"], dtype=np.float64),
+            float(j["lower"]),
+            float(j["upper"]),
+        )
+        for j in d["joints"]
+    )
+    return Chain(d["name"], d["base_link"], d["ee_link"], joints,
+                 np.array(d["T_last_ee"], dtype=np.float64))  # fmt: skip
