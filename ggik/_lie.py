@@ -47,6 +47,9 @@ def so3_log(R: torch.Tensor) -> torch.Tensor:
         small, 0.5 + theta**2 / 12, theta / (2 * torch.where(small, torch.ones_like(sin), sin))
     )
     generic = factor.unsqueeze(-1) * skew
+    near = cos < -0.9
+    if not bool(near.any()):  # the common case: no rotation near π, nothing to replace
+        return generic
 
     # near π: the best-conditioned column of axis axisᵀ, scaled to unit length
     sym = (R + R.transpose(-1, -2)) / 2
@@ -58,7 +61,7 @@ def so3_log(R: torch.Tensor) -> torch.Tensor:
     axis = col / torch.gather(diag, -1, j).clamp_min(1e-12).sqrt()
     sign = torch.where((axis * skew).sum(-1, keepdim=True) < 0, -1.0, 1.0).to(R.dtype)
     near_pi = theta.unsqueeze(-1) * sign * axis
-    return torch.where((cos < -0.9).unsqueeze(-1), near_pi, generic)
+    return torch.where(near.unsqueeze(-1), near_pi, generic)
 
 
 def se3_log(R: torch.Tensor, t: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

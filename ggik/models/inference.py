@@ -38,12 +38,14 @@ def _decoding(cvae):
     """Eval mode for the call, and float32 (no autocast): millimetres matter here."""
     was_training = cvae.training
     device = next(cvae.parameters()).device
-    cvae.eval()
+    if was_training:  # (train() walks every submodule: 2-3 ms a call, so only when needed)
+        cvae.eval()
     try:
         with torch.no_grad(), torch.autocast(device_type=device.type, enabled=False):
             yield
     finally:
-        cvae.train(was_training)
+        if was_training:
+            cvae.train()
 
 
 def _num_graphs(graph: Data | Batch) -> int:
