@@ -1,0 +1,11 @@
+- data=procedural
+- init_from=/work/main/ggik/pretrained/ggik_five_robots.ckpt
+- threads=1
+- trainer.max_time=00:00:12:00
+- trainer.max_epochs=100
+- data.steps_per_epoch=250
+- optim.optimizer.lr=1e-3
+- seed=1
+- data.procedural.pool=null
+- logger=csv
+- trainer.enable_progress_bar=false
