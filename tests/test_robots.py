@@ -575,3 +575,26 @@ def test_builtin_robot_with_other_links_reads_the_urdf():
     assert short.dof == full.dof and short.ee_link == "panda_link7"
     same = load_robot("panda", base_link="panda_link0", ee_link="panda_link8")
     assert torch.equal(same.lower, full.lower) and same.ee_link == full.ee_link
+
+
+def test_a_missing_or_broken_chain_table_falls_back_to_the_urdf(tmp_path, monkeypatch):
+    import ggik.robots as robots
+
+    want = robots.load_robot("ur10").lower.clone()
+    for content in (None, "{ not json", "[1, 2]"):
+        table = tmp_path / "urdf" / "chains.json"
+        table.parent.mkdir(exist_ok=True)
+        table.unlink(missing_ok=True)
+        if content is not None:
+            table.write_text(content)
+        for name in robots.list_robots():  # the URDFs where the table looks for itself
+            (table.parent / f"{name}.urdf").write_bytes(robots.builtin_urdf_path(name).read_bytes())
+        monkeypatch.setattr(robots, "builtin_urdf_path",
+                            lambda name, d=table.parent: d / f"{name}.urdf")  # fmt: skip
+        robots._builtin_chains.cache_clear()
+        try:
+            assert robots._builtin_chains() == {}
+            assert torch.equal(robots.load_robot("ur10").lower, want)  # read from the URDF
+        finally:
+            monkeypatch.undo()
+            robots._builtin_chains.cache_clear()

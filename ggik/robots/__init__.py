@@ -8,6 +8,7 @@ from functools import cache
 from importlib import resources
 from pathlib import Path
 
+from .._io import atomic_write_text
 from .robot import Robot, sample_uniform
 from .urdf_chain import RobotError, chain_from_dict, chain_to_dict, read_chain
 
@@ -60,14 +61,21 @@ def write_builtin_chains(path: str | Path | None = None) -> Path:
         for name, (base, ee) in sorted(_BUILTIN.items())
     }
     rows = ",\n".join(f" {json.dumps(name)}: {json.dumps(chain)}" for name, chain in table.items())
-    path.write_text("{\n" + rows + "\n}\n")  # a robot per line
+    atomic_write_text(path, "{\n" + rows + "\n}\n")  # a robot per line
+    _builtin_chains.cache_clear()
     return path
 
 
 @cache
 def _builtin_chains() -> dict:
+    """The table, or {} where it is missing or unreadable (the robots are then read from their
+    URDFs, only slower)."""
     path = builtin_urdf_path("panda").with_name(_BUILTIN_CHAINS)
-    return json.loads(path.read_text()) if path.is_file() else {}
+    try:
+        table = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}
+    return table if isinstance(table, dict) else {}
 
 
 def load_robot(
