@@ -55,7 +55,7 @@ def write_builtin_chains(path: str | Path | None = None) -> Path:
     to ``path`` (default: the package's own table, ``ggik/robots/urdf/chains.json``, which
     :func:`load_robot` reads instead of the URDF). Run after changing a built-in URDF:
     ``python -c "import ggik.robots as r; r.write_builtin_chains()"``."""
-    path = Path(path) if path is not None else builtin_urdf_path("panda").with_name(_BUILTIN_CHAINS)
+    path = Path(path) if path is not None else _chains_path()
     table = {
         name: chain_to_dict(read_chain(builtin_urdf_path(name), base, ee))
         for name, (base, ee) in sorted(_BUILTIN.items())
@@ -66,13 +66,17 @@ def write_builtin_chains(path: str | Path | None = None) -> Path:
     return path
 
 
+def _chains_path() -> Path:
+    """Where the package's chain table lives: beside the built-in URDFs."""
+    return builtin_urdf_path("panda").with_name(_BUILTIN_CHAINS)
+
+
 @cache
 def _builtin_chains() -> dict:
     """The table, or {} where it is missing or unreadable (the robots are then read from their
     URDFs, only slower)."""
-    path = builtin_urdf_path("panda").with_name(_BUILTIN_CHAINS)
     try:
-        table = json.loads(path.read_text())
+        table = json.loads(_chains_path().read_text())
     except (OSError, ValueError):
         return {}
     return table if isinstance(table, dict) else {}
