@@ -17,10 +17,13 @@ these forms, timed in alternation (median of ``--rounds``), each checked against
 * ``+ in-place activations``;
 * ``+ pinned targets skipped`` (no coordinate network for pinned nodes, no messages into them
   in a last layer);
-* ``+ chunks of 2^19 elements``: the default path, ``cvae.dense_sampling = True`` (a chunk's
-  edge tensors stay in cache);
-* ``+ dense prior``: the prior dense as well, all goals in one chunk (not kept: a goal's prior
-  then rounds by its place in the batch).
+* ``+ chunks of 2^19 elements``: a chunk's edge tensors stay in cache; still goal by goal,
+  ``sample(..., batch_invariant=True)``;
+* ``+ goals mixed in chunks``: the default path, ``cvae.dense_sampling = True`` and
+  ``batch_invariant=False``: a chunk holds the replicas of several goals (fewer, fuller
+  chunks where a goal has few samples; a goal's samples then equal what it gets alone up to
+  rounding, not bit for bit);
+* ``+ dense prior``: the prior dense as well, all goals in one chunk (not kept).
 
 ``--clock cpu`` times the process's CPU time instead of the wall clock: on a core shared with
 other work the wall clock counts the time the process waited.
@@ -120,8 +123,10 @@ def _out_of_place(act, x):
 
 
 @contextlib.contextmanager
-def variant(cvae, dense: bool, inplace=True, skip=True, chunk=None, dense_prior=False):
-    """Set the model and :mod:`ggik.nn.complete` up as one row of the table."""
+def variant(cvae, dense: bool, inplace=True, skip=True, chunk=None, dense_prior=False,
+            invariant=False):  # fmt: skip
+    """Set the model and :mod:`ggik.nn.complete` up as one row of the table; gives the row's
+    ``batch_invariant``."""
     saved = (complete._act_, complete.MAX_ELEMENTS, cvae_module.DENSE_PRIOR)
     cvae.dense_sampling = dense
     if not inplace:
@@ -131,7 +136,7 @@ def variant(cvae, dense: bool, inplace=True, skip=True, chunk=None, dense_prior=
     cvae_module.DENSE_PRIOR = dense_prior
     complete.SKIP_PINNED = skip
     try:
-        yield
+        yield invariant
     finally:
         complete._act_, complete.MAX_ELEMENTS, cvae_module.DENSE_PRIOR = saved
         complete.SKIP_PINNED = True
@@ -167,36 +172,39 @@ def main(argv=None) -> int:
           f"{args.goals} goals x {args.samples} samples, {n} nodes, {n * (n - 1)} edges per "
           "graph")  # fmt: skip
 
-    def draw():
-        return cvae.sample(partial, args.samples, torch.Generator().manual_seed(args.seed))
+    def draw(invariant):
+        generator = torch.Generator().manual_seed(args.seed)
+        return cvae.sample(partial, args.samples, generator, batch_invariant=invariant)
 
+    goal_by_goal = dict(dense=True, invariant=True)
     rows = [
         ("edge list", dict(dense=False)),
-        ("dense decoder", dict(dense=True, inplace=False, skip=False, chunk=1 << 21)),
-        ("+ in-place activations", dict(dense=True, skip=False, chunk=1 << 21)),
-        ("+ pinned targets skipped", dict(dense=True, chunk=1 << 21)),
-        ("+ chunks of 2^19 elements (default)", dict(dense=True)),
+        ("dense decoder", dict(goal_by_goal, inplace=False, skip=False, chunk=1 << 21)),
+        ("+ in-place activations", dict(goal_by_goal, skip=False, chunk=1 << 21)),
+        ("+ pinned targets skipped", dict(goal_by_goal, chunk=1 << 21)),
+        ("+ chunks of 2^19 elements", goal_by_goal),
+        ("+ goals mixed in chunks (default)", dict(dense=True)),
         ("+ dense prior (not kept)", dict(dense=True, dense_prior=True)),
     ]
     samples = args.goals * args.samples
     for name, settings in (rows[0], rows[-2]):
-        with variant(cvae, **settings):
-            shares = profile_shares(draw)
-            flops = matmul_flops(draw)
+        with variant(cvae, **settings) as invariant:
+            shares = profile_shares(lambda: draw(invariant))
+            flops = matmul_flops(lambda: draw(invariant))
         print(f"\nprofile, {name}: " + ", ".join(
             f"{k} {100 * v:.0f} %" for k, v in sorted(shares.items(), key=lambda kv: -kv[1])
             if k != "op time / wall") + f"; operators {100 * shares['op time / wall']:.0f} % of "
             f"the wall time; matmul {flops / samples / 1e6:.2f} MFLOP per sample")  # fmt: skip
 
     with variant(cvae, **rows[0][1]):
-        reference = draw()
+        reference = draw(False)
     times: dict = {name: [] for name, _ in rows}
     diffs = {}
     for _ in range(args.rounds):
         for name, settings in rows:
-            with variant(cvae, **settings):
+            with variant(cvae, **settings) as invariant:
                 start = clock()
-                out = draw()
+                out = draw(invariant)
                 times[name].append(clock() - start)
             diffs[name] = float((out - reference).abs().max())
     base = statistics.median(times[rows[0][0]])

@@ -431,10 +431,10 @@ def branch_coverage(analytic: AnalyticIK, T: torch.Tensor, q: torch.Tensor, ok: 
     return found, total
 
 
-def compare_methods(solver, learned=None, learned_only=True):
+def compare_methods(solver, learned=(), learned_only=True):
     """The rows of the comparison: name -> solve(robot, T, k, generator) -> IKSolution.
-    ``learned``: the default seeding's share of learned seeds replaced (None: as it is);
-    ``learned_only``: with the row of the learned seeding."""
+    ``learned``: shares of learned seeds, each a row of the default seeding with that share
+    beside the default's; ``learned_only``: with the row of the learned seeding."""
 
     def ggik_with(seeding):
         def fn(robot, T, k, gen):
@@ -446,8 +446,11 @@ def compare_methods(solver, learned=None, learned_only=True):
     def restarts(robot, T, k, gen):
         return random_restart_ik(robot, T, 32, k=k, generator=gen)
 
-    name = "ggik refined" if learned is None else f"ggik refined, learned={learned:g}"
-    rows = {name: ggik_with(resolve_seeding(DEFAULT_SEEDING, learned=learned))}
+    rows = {"ggik refined": ggik_with(DEFAULT_SEEDING)}
+    for share in learned:
+        rows[f"ggik refined, learned={share:g}"] = ggik_with(
+            resolve_seeding(DEFAULT_SEEDING, learned=share)
+        )
     if learned_only:
         rows["ggik, learned seeds only"] = ggik_with("learned")
     rows["random_restart_ik"] = restarts
@@ -600,8 +603,9 @@ def main(argv=None) -> int:
     parser.add_argument(
         "--learned",
         type=float,
-        default=None,
-        help="--compare: the default seeding with this share of learned seeds",
+        nargs="+",
+        default=(),
+        help="--compare: rows of the default seeding with these shares of learned seeds",
     )
     parser.add_argument("--no-learned-only", action="store_true",
                         help="--compare: without the row of seeding='learned'")  # fmt: skip

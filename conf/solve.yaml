@@ -18,6 +18,8 @@ learned: null       # override the seeding's share of samples drawn from the mod
 fallback_rounds: null  # override its rounds of uniform seeds for goals left unsolved
 stop_at_k: true     # with k: a goal stops refining once it has k different solutions
 distinct: null      # e.g. 0.1: put solutions >= 0.1 rad apart in joint space first (null: off)
+batch_invariant: false  # true: a goal's samples bit for bit what it gets alone (slower);
+                    # false: up to floating-point rounding
 seed: 0             # sampling seed
 device: auto        # auto | cpu | cuda | cuda:N
 show: 5             # solutions printed per goal

@@ -85,6 +85,7 @@ CASES = [
     ("solve", ["learned=2", "refine=true", POSE], "learned", 1, "[0.0, 1.0]"),
     ("solve", ["fallback_rounds=-1", "refine=true", POSE], "fallback_rounds", 1, ">= 0"),
     ("solve", ["stop_at_k=maybe", "refine=true", POSE], "stop_at_k", 1),
+    ("solve", ["batch_invariant=maybe", POSE], "batch_invariant", 1),
 ]
 # real processes in the default suite: one case of ggik.train and one of ggik.solve (seconds each)
 AS_PROCESS = {0, 16}

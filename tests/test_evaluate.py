@@ -317,7 +317,7 @@ class _PointsCVAE(torch.nn.Module):
         self.pts = ggik.graph.points(robot.double(), q.double())  # (P, N, 3)
         self.shift, self.broken = shift, broken
 
-    def sample(self, partial, num_samples, generator=None):
+    def sample(self, partial, num_samples, generator=None, batch_invariant=False):
         pos = self.pts.unsqueeze(0).repeat(num_samples, 1, 1, 1)  # (S, P, N, 3)
         pos[..., 4:, 2] += self.shift  # the joint and end-effector points, 0.5 m up
         if self.broken is not None:

@@ -27,7 +27,7 @@ class CornerCVAE(nn.Module):
         self.robot = robot.double()
         self.weight = nn.Parameter(torch.zeros(1, dtype=torch.float64))
 
-    def sample(self, partial, num_samples, generator=None):
+    def sample(self, partial, num_samples, generator=None, batch_invariant=False):
         corner = points(self.robot, self.robot.lower.double())  # (N, 3)
         return corner.repeat(num_samples, partial.num_graphs, 1)
 

@@ -38,7 +38,7 @@ class OracleCVAE(nn.Module):
         self.noise = noise
         self.weight = nn.Parameter(torch.zeros(1))  # gives the solver a device and dtype
 
-    def sample(self, partial, num_samples, generator=None):
+    def sample(self, partial, num_samples, generator=None, batch_invariant=False):
         names = partial.robot_name if isinstance(partial.robot_name, list) else [partial.robot_name]
         out = []
         for b, name in enumerate(names):
@@ -377,30 +377,35 @@ def test_real_model_batch_equals_single(tiny_ckpt, panda, goals):
     solver = IKSolver.from_checkpoint(tiny_ckpt)
     assert solver.device == torch.device("cpu")
     assert solver.to("cpu") is solver and solver.dtype == torch.float32
-    # the model's samples of a batch are bit for bit those of each goal alone
+    # with batch_invariant, the model's samples of a batch are bit for bit those of each goal
+    # alone; by default (chunks that mix goals) equal up to float32 rounding
     cvae = solver.cvae
 
-    def draw(T):
-        return cvae.sample(partial_graph(panda, T.float()), 6, torch.Generator().manual_seed(3))
+    def draw(T, batch_invariant):
+        partial = partial_graph(panda, T.float())
+        return cvae.sample(partial, 6, torch.Generator().manual_seed(3), batch_invariant)
 
-    batch = draw(goals)
+    batch = draw(goals, True)
+    mixed = draw(goals, False)
     n = batch.shape[1] // goals.shape[0]
     for b in range(goals.shape[0]):
-        alone = draw(goals[b])
+        alone = draw(goals[b], True)
         assert torch.equal(alone, batch[:, b * n : (b + 1) * n])
+        assert torch.equal(draw(goals[b], False), alone)  # one goal: the same chunks
+    torch.testing.assert_close(mixed, batch, atol=1e-5, rtol=0)
     # and so are the solver's results. In float64: a random model's points are ill-conditioned
     # for joint recovery, and float32 kernels that round a tensor's tail differently (AVX2)
     # turn one-ulp differences into 1e-2 rad; in float64 they stay below 1e-9.
     solver = IKSolver(GGIK.load_from_checkpoint(tiny_ckpt).double())
-    batched = solver.solve(panda, goals, num_samples=6, generator=torch.Generator().manual_seed(3))
-    for b in range(goals.shape[0]):
-        single = solver.solve(
-            panda, goals[b], num_samples=6, generator=torch.Generator().manual_seed(3)
-        )
-        torch.testing.assert_close(single.q, batched.q[b], atol=1e-8, rtol=0)
-        torch.testing.assert_close(
-            single.position_error, batched.position_error[b], atol=1e-8, rtol=0
-        )
+    for batch_invariant in (False, True):
+        kw = dict(num_samples=6, batch_invariant=batch_invariant)
+        batched = solver.solve(panda, goals, generator=torch.Generator().manual_seed(3), **kw)
+        for b in range(goals.shape[0]):
+            single = solver.solve(panda, goals[b], generator=torch.Generator().manual_seed(3), **kw)
+            torch.testing.assert_close(single.q, batched.q[b], atol=1e-8, rtol=0)
+            torch.testing.assert_close(
+                single.position_error, batched.position_error[b], atol=1e-8, rtol=0
+            )
     # chunking the goals into several model passes changes nothing either
     chunked = solver.solve(
         panda,
@@ -410,6 +415,33 @@ def test_real_model_batch_equals_single(tiny_ckpt, panda, goals):
         max_graphs_per_pass=6,
     )
     torch.testing.assert_close(chunked.q, batched.q, atol=1e-8, rtol=0)
+
+
+def test_batch_invariant_reaches_the_decoder(tiny_ckpt, panda, goals, monkeypatch):
+    """The option selects goal-by-goal decoding on both paths that sample, the raw solve and
+    the refined one (its learned seeds); the default mixes goals."""
+    import ggik.models.cvae as cvae_module
+
+    seen = []
+    real = cvae_module.complete_forward
+
+    def spy(*args, **kwargs):
+        seen.append(kwargs["per_goal"])
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(cvae_module, "complete_forward", spy)
+    solver = IKSolver.from_checkpoint(tiny_ckpt)
+    for refine in (False, True):
+        for batch_invariant in (False, True):
+            seen.clear()
+            kw = dict(refine=refine, batch_invariant=batch_invariant)
+            solver.solve(panda, goals, 4, max_refine_iters=2, **kw)
+            assert seen == [batch_invariant], kw
+    seen.clear()
+    solver.solve(panda, goals, 4)
+    assert seen == [False]
+    with pytest.raises(ValueError, match="batch_invariant must be True or False"):
+        solver.solve(panda, goals, 4, batch_invariant=1)
 
 
 def test_validation_solver_and_evaluation_share_one_pipeline(tiny_ckpt, panda, goals):

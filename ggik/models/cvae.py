@@ -11,7 +11,7 @@ from torch import Tensor, nn
 from torch_geometric.data import Batch, Data
 from torch_geometric.utils import scatter
 
-from .._checks import check_int
+from .._checks import check_bool, check_int
 from ..nn import GNN
 from ..nn.complete import complete_forward, source_slots, supports_complete_forward
 from . import options as _options
@@ -164,9 +164,9 @@ class _Complete:
         )
         return self._back(h[0])
 
-    def decode(self, cvae: CVAE, z: Tensor, g: _Graph) -> Tensor:
+    def decode(self, cvae: CVAE, z: Tensor, g: _Graph, per_goal: bool = True) -> Tensor:
         """(S, N, 3) decoded positions of latents z (S, N, L), what ``_decode`` returns for
-        every replica."""
+        every replica; ``per_goal``: see :func:`~ggik.nn.complete.complete_forward`."""
         x = torch.cat([z, g.h.expand(z.shape[0], -1, -1)], dim=-1)
         _, out = complete_forward(
             cvae.decoder,
@@ -175,7 +175,7 @@ class _Complete:
             self.edge_feat,
             self.free,
             passes=cvae.decoder_passes,
-            per_goal=True,  # a goal's samples must not depend on its batch mates
+            per_goal=per_goal,
         )
         return self._back(out)
 
@@ -480,6 +480,7 @@ class CVAE(nn.Module):
         partial: Batch | Data,
         num_samples: int,
         generator: torch.Generator | None = None,
+        batch_invariant: bool = False,
     ) -> Tensor:
         """Draw ``num_samples`` completions of every partial graph of the batch.
 
@@ -487,21 +488,31 @@ class CVAE(nn.Module):
         of the whole batch at once. The noise of a node depends only on the generator's state,
         the sample index and the node's index within its own graph, so for a batch of B goals
         the result equals B separate calls with the generator reset to the same state (common
-        random numbers across goals). Runs without autograd; call ``eval()`` first if dropout
-        is on.
+        random numbers across goals), up to floating-point rounding. Runs without autograd;
+        call ``eval()`` first if dropout is on.
 
         A batch of one robot's partial graphs (identical complete graphs) runs the decoder as
-        dense tensors, goal by goal (:func:`ggik.nn.complete.complete_forward`, selected by
+        dense tensors (:func:`ggik.nn.complete.complete_forward`, selected by
         ``dense_sampling``): the same function of the same weights, up to floating-point
-        rounding (sums in another order), without edge lists, and still what each goal alone
-        gives, bit for bit. Other batches, and EGNN-free models, take the edge-list path; the
-        prior always does (see ``DENSE_PRIOR``).
+        rounding (sums in another order), without edge lists. Other batches, and EGNN-free
+        models, take the edge-list path; the prior always does (see ``DENSE_PRIOR``).
+
+        Args:
+            partial: the partial graphs.
+            num_samples: S, completions per graph.
+            generator: draws the noise.
+            batch_invariant: on the dense path, decode goal by goal, so that a goal's samples
+                are bit for bit what it gets alone (elementwise kernels round an element by its
+                place in a tensor); about 2x slower for a few samples per goal. False (the
+                default): chunks may hold several goals, and a goal's samples equal what it
+                gets alone up to rounding (1e-6 m in float32).
 
         Returns:
             (num_samples, N, 3) decoded positions in the partial graph's frame (F0), for all N
             nodes of the batch.
         """
         check_int("num_samples", num_samples)
+        check_bool("batch_invariant", batch_invariant)
         g = self._unpack(partial, "partial")
         S, N, L = num_samples, g.num_nodes, self.latent_channels
         dense = _Complete.of(self, g) if self.dense_sampling else None
@@ -530,7 +541,7 @@ class CVAE(nn.Module):
         z = mu.gather(1, idx) + sigma.gather(1, idx) * eps  # (N, S, L)
         z = z.transpose(0, 1)  # (S, N, L)
         if dense is not None and dense.decoder:
-            return dense.decode(self, z, g)
+            return dense.decode(self, z, g, per_goal=batch_invariant)
 
         budget = _DECODE_BUFFER_ELEMENTS.get(g.pos.device.type, _DECODE_BUFFER_ELEMENTS_OTHER)
         per_pass = max(1, budget // max(1, g.edge_index.size(1) * self.hidden_channels))

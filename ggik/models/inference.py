@@ -53,7 +53,11 @@ def _num_graphs(graph: Data | Batch) -> int:
 
 
 def sample_points(
-    cvae, partial: Data | Batch, num_samples: int, generator: torch.Generator | None = None
+    cvae,
+    partial: Data | Batch,
+    num_samples: int,
+    generator: torch.Generator | None = None,
+    batch_invariant: bool = False,
 ) -> Tensor:
     """``num_samples`` completions of each of the B partial graphs of one robot.
 
@@ -61,13 +65,13 @@ def sample_points(
         cvae: a :class:`~ggik.models.CVAE`.
         partial: B partial graphs of one robot (N nodes each).
         num_samples: S.
-        generator: draws the latents (see :meth:`~ggik.models.CVAE.sample`).
+        generator, batch_invariant: see :meth:`~ggik.models.CVAE.sample`.
     Returns:
         (B, S, N, 3) positions in F0, in the model's dtype.
     """
     B = _num_graphs(partial)
     with _decoding(cvae):
-        pos = cvae.sample(partial, num_samples, generator=generator)  # (S, B * N, 3)
+        pos = cvae.sample(partial, num_samples, generator, batch_invariant)  # (S, B * N, 3)
     return pos.reshape(num_samples, B, -1, 3).transpose(0, 1)
 
 
@@ -112,10 +116,11 @@ def sample_joints(
     num_samples: int,
     generator: torch.Generator | None = None,
     dtype: torch.dtype | None = None,
+    batch_invariant: bool = False,
 ) -> Tensor:
     """:func:`sample_points` then :func:`points_to_joints`: q (B, S, dof) in ``dtype``
     (default: the model's) for the B goals ``T_goal`` (B, 4, 4) of the partial graphs."""
-    pos = sample_points(cvae, partial, num_samples, generator)
+    pos = sample_points(cvae, partial, num_samples, generator, batch_invariant)
     return points_to_joints(robot, pos, T_goal, dtype)
 
 

@@ -220,7 +220,7 @@ def run(cfg, output_dir: Path | None = None) -> IKSolution:
     solver, source = load_solver(cfg.get("ckpt"), device, cfg.get("pretrained"))
     generator = torch.Generator(device=solver.device).manual_seed(int_setting(cfg, "seed"))
     start = time.perf_counter()
-    sol = solver.solve(  # the solver checks num_samples, k, distinct and stop_at_k
+    sol = solver.solve(  # the solver checks num_samples, k, distinct, stop_at_k, batch_invariant
         robot,
         T_goal,
         num_samples=cfg.get("num_samples"),
@@ -230,6 +230,7 @@ def run(cfg, output_dir: Path | None = None) -> IKSolution:
         distinct=cfg.get("distinct"),
         seeding=seeding,
         stop_at_k=cfg.get("stop_at_k", True),
+        batch_invariant=cfg.get("batch_invariant", False),
     )
     if solver.device.type == "cuda":
         torch.cuda.synchronize(solver.device)

@@ -131,6 +131,7 @@ def refined_samples(
     max_graphs_per_pass: int,
     distinct: float | None,
     stop_at_k: bool,
+    batch_invariant: bool = False,
 ) -> torch.Tensor:
     """The refined samples of ``IKSolver.solve(..., refine=True)``, unsorted.
 
@@ -142,6 +143,7 @@ def refined_samples(
         seeding: where they start.
         k, distinct: the solve's; with ``stop_at_k`` a goal stops refining once it has ``k``
             solutions at least ``distinct`` apart (different solutions when None).
+        batch_invariant: the model's samples, see :meth:`ggik.solve.IKSolver.solve`.
     Returns:
         q (B, num_samples, dof) float64 on the model's device.
     """
@@ -155,7 +157,8 @@ def refined_samples(
     seeds = _uniform(robot, uniform + seeding.fallback_rounds * S, B, generator, T64)
     parts = []
     if learned:
-        q = solver.sample_configurations(robot, T_model, learned, generator, max_graphs_per_pass)
+        q = solver.sample_configurations(robot, T_model, learned, generator, max_graphs_per_pass,
+                                         batch_invariant)  # fmt: skip
         parts.append(finite_starts(robot, q.to(torch.float64)))
     if uniform:
         parts.append(seeds[:, :uniform])

@@ -145,6 +145,7 @@ class IKSolver:
         num_samples: int,
         generator: torch.Generator | None = None,
         max_graphs_per_pass: int = 4096,
+        batch_invariant: bool = False,
     ) -> torch.Tensor:
         """Raw samples, unsorted: partial graphs → CVAE samples → joint angles
         (:func:`ggik.models.inference.sample_joints`).
@@ -155,7 +156,8 @@ class IKSolver:
             max_graphs_per_pass: goals are cut into chunks of at most this many
                 goals × samples graphs per model pass, to bound memory. With a ``generator``
                 each chunk starts from the same generator state, so a goal's samples do not
-                depend on which other goals it was solved with.
+                depend on which other goals it was solved with (up to rounding; bit for bit
+                with ``batch_invariant``, see :meth:`ggik.models.CVAE.sample`).
         Returns:
             q (B, num_samples, dof) in the model's dtype.
         """
@@ -174,7 +176,8 @@ class IKSolver:
                 generator.set_state(state)
             partial = partial_graph(robot, T_chunk, validate=False)
             S = num_samples
-            qs.append(sample_joints(self.cvae, robot, partial, T_chunk, S, generator, self.dtype))
+            qs.append(sample_joints(self.cvae, robot, partial, T_chunk, S, generator, self.dtype,
+                                    batch_invariant))  # fmt: skip
         return torch.cat(qs, 0)
 
     @torch.no_grad()
@@ -191,6 +194,7 @@ class IKSolver:
         distinct: float | None = None,
         seeding: str | Seeding = DEFAULT_SEEDING,
         stop_at_k: bool = True,
+        batch_invariant: bool = False,
     ) -> IKSolution:
         """Algorithm 1: sample ``num_samples`` configurations per goal, keep the best ``k``.
 
@@ -223,6 +227,10 @@ class IKSolver:
                 samples have converged onto different solutions (at least ``distinct``
                 apart, or just not the same one); its other samples come back unrefined
                 after them. False: every sample runs to the end.
+            batch_invariant: the model's samples of a goal are bit for bit what the goal gets
+                alone, whatever it is solved with (the decoder then runs goal by goal, about
+                2x slower for a few samples per goal). False (default): equal up to
+                floating-point rounding (see :meth:`ggik.models.CVAE.sample`).
         Returns:
             :class:`IKSolution` with ``q`` (B, S, dof), errors and ``success`` (B, S), sorted
             best first, S = ``k`` or ``num_samples``, on the model's device; for one (4, 4)
@@ -234,7 +242,8 @@ class IKSolver:
         Raises:
             GoalError: a goal of the wrong shape, with NaN/inf, or not a rigid transform.
             ValueError: num_samples < 1, k outside 1..num_samples, max_refine_iters < 0,
-                distinct <= 0, an unknown seeding or stop_at_k not a bool.
+                distinct <= 0, an unknown seeding, or stop_at_k or batch_invariant not a
+                bool.
         """
         check_int("num_samples", num_samples)
         check_int("k", k, 1, num_samples, optional=True)
@@ -249,6 +258,7 @@ class IKSolver:
             )
         seeding = resolve_seeding(seeding)
         check_bool("stop_at_k", stop_at_k)
+        check_bool("batch_invariant", batch_invariant)
         from ..models.inference import score_joints  # PyG: imported on first use
 
         T_goal, single = check_goals(T_goal)
@@ -261,12 +271,11 @@ class IKSolver:
             q64 = refined_samples(
                 self, robot, T_model, T64, num_samples, seeding, k=k, generator=generator,
                 max_iters=max_refine_iters, max_graphs_per_pass=max_graphs_per_pass,
-                distinct=distinct, stop_at_k=stop_at_k,
+                distinct=distinct, stop_at_k=stop_at_k, batch_invariant=batch_invariant,
             )  # fmt: skip
         else:
-            q = self.sample_configurations(
-                robot, T_model, num_samples, generator, max_graphs_per_pass=max_graphs_per_pass
-            )
+            q = self.sample_configurations(robot, T_model, num_samples, generator,
+                                           max_graphs_per_pass, batch_invariant)  # fmt: skip
             q64 = finite_starts(robot, q.to(torch.float64))
         T_ee, position_error, rotation_error = score_joints(robot, q64, T64)
         sol = sort_solutions(
