@@ -47,7 +47,7 @@ def gen(seed=0):
 
 
 def test_seeding_splits_and_presets():
-    assert Seeding().split(32) == (8, 24)
+    assert Seeding().split(32) == (2, 30)
     assert Seeding(learned=0.0).split(5) == (0, 5)
     assert Seeding(learned=1.0).split(5) == (5, 0)
     assert Seeding(learned=1e-9).split(4) == (1, 3)  # a share > 0 draws at least one
@@ -109,7 +109,7 @@ def test_mixed_seeding_is_never_worse_than_random_restarts_with_poor_samples(pan
         return float(count_distinct(sol.q, sol.success, 0.1).double().mean())
 
     assert distinct(learned) <= 1.0  # every learned sample is the same start
-    assert distinct(mixed) >= distinct(baseline) - 1.0  # same seed count, a quarter wasted
+    assert distinct(mixed) >= distinct(baseline) - 1.0  # same seed count, a sixteenth wasted
     assert distinct(mixed) > distinct(learned)
 
 

@@ -505,7 +505,7 @@ class CVAE(nn.Module):
                 are bit for bit what it gets alone (elementwise kernels round an element by its
                 place in a tensor); about 2x slower for a few samples per goal. False (the
                 default): chunks may hold several goals, and a goal's samples equal what it
-                gets alone up to rounding (1e-6 m in float32).
+                gets alone up to rounding (a few 1e-6 m in float32).
 
         Returns:
             (num_samples, N, 3) decoded positions in the partial graph's frame (F0), for all N

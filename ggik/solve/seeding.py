@@ -52,7 +52,7 @@ class Seeding:
             without a solution (with ``k``: short of ``k`` different solutions), >= 0.
     """
 
-    learned: float = 0.25
+    learned: float = 0.0625
     fallback_rounds: int = 2
 
     def __post_init__(self):
@@ -67,7 +67,7 @@ class Seeding:
         return learned, num_samples - learned
 
 
-#: the named seedings: ``"mixed"`` (the default: a quarter learned, two fallback rounds),
+#: the named seedings: ``"mixed"`` (the default: a sixteenth learned, two fallback rounds),
 #: ``"learned"`` (every seed from the model, no fallback: the solver before seedings
 #: existed) and ``"uniform"`` (random restarts with the fallback, the model unused)
 SEEDINGS = {

@@ -219,7 +219,7 @@ class IKSolver:
                 have (refined samples often converge onto the same few).
             seeding: with ``refine``, where the ``num_samples`` samples start: a name in
                 :data:`ggik.solve.seeding.SEEDINGS` or a :class:`~ggik.solve.seeding.Seeding`.
-                ``"mixed"`` (default): a quarter from the model, the rest uniform within the
+                ``"mixed"`` (default): a sixteenth from the model, the rest uniform within the
                 limits, and up to two more rounds of uniform seeds for goals left unsolved
                 (with ``k``: short of ``k`` different solutions); ``"learned"``: all from the
                 model, no fallback; ``"uniform"``: the model unused.
