@@ -1,0 +1,8 @@
+- data=procedural
+- seed=1
+- threads=1
+- trainer.max_time=null
+- data.steps_per_epoch=500
+- trainer.max_epochs=3
+- optim.scheduler.T_max=10000
+- optim.optimizer.lr=2e-3
