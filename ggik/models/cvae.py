@@ -503,7 +503,8 @@ class CVAE(nn.Module):
             generator: draws the noise.
             batch_invariant: on the dense path, decode goal by goal, so that a goal's samples
                 are bit for bit what it gets alone (elementwise kernels round an element by its
-                place in a tensor); about 2x slower for a few samples per goal. False (the
+                place in a tensor); slower with few samples per goal (1.75x at 8, 2.7x at 2,
+                ``benchmarks/sampling.py``). False (the
                 default): chunks may hold several goals, and a goal's samples equal what it
                 gets alone up to rounding (a few 1e-6 m in float32).
 

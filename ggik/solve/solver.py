@@ -158,6 +158,7 @@ class IKSolver:
                 each chunk starts from the same generator state, so a goal's samples do not
                 depend on which other goals it was solved with (up to rounding; bit for bit
                 with ``batch_invariant``, see :meth:`ggik.models.CVAE.sample`).
+            batch_invariant: see :meth:`solve`.
         Returns:
             q (B, num_samples, dof) in the model's dtype.
         """
@@ -228,9 +229,9 @@ class IKSolver:
                 apart, or just not the same one); its other samples come back unrefined
                 after them. False: every sample runs to the end.
             batch_invariant: the model's samples of a goal are bit for bit what the goal gets
-                alone, whatever it is solved with (the decoder then runs goal by goal, about
-                2x slower for a few samples per goal). False (default): equal up to
-                floating-point rounding (see :meth:`ggik.models.CVAE.sample`).
+                alone, whatever it is solved with (the decoder then runs goal by goal, slower
+                with few samples per goal). False (default): equal up to floating-point
+                rounding (see :meth:`ggik.models.CVAE.sample`).
         Returns:
             :class:`IKSolution` with ``q`` (B, S, dof), errors and ``success`` (B, S), sorted
             best first, S = ``k`` or ``num_samples``, on the model's device; for one (4, 4)
