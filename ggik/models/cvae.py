@@ -164,7 +164,7 @@ class _Complete:
         )
         return self._back(h[0])
 
-    def decode(self, cvae: CVAE, z: Tensor, g: _Graph, per_goal: bool = True) -> Tensor:
+    def decode(self, cvae: CVAE, z: Tensor, g: _Graph, *, per_goal: bool) -> Tensor:
         """(S, N, 3) decoded positions of latents z (S, N, L), what ``_decode`` returns for
         every replica; ``per_goal``: see :func:`~ggik.nn.complete.complete_forward`."""
         x = torch.cat([z, g.h.expand(z.shape[0], -1, -1)], dim=-1)
