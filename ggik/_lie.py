@@ -10,14 +10,22 @@ from __future__ import annotations
 
 import torch
 
-__all__ = ["so3_angle", "so3_log", "se3_log"]
+__all__ = ["so3_angle", "so3_log", "so3_log_generic", "se3_log"]
+
+
+# Row-major flat indices of R21, R02, R10 and of R12, R20, R01: vee(R - R^T) is their difference.
+_SKEW_INDEX = (7, 2, 3, 5, 6, 1)
+_skew_index_on: dict = {}  # device -> the index as a tensor there, made once
 
 
 def _vee_of_skew_part(R: torch.Tensor) -> torch.Tensor:
-    """(..., 3, 3) -> (..., 3): vee(R − Rᵀ) = 2 sin θ · axis for a rotation by θ."""
-    return torch.stack(
-        [R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]], -1
-    )
+    """(..., 3, 3) -> (..., 3): vee(R − Rᵀ) = 2 sin θ · axis for a rotation by θ (one gather:
+    the refinement calls this every step, where the count of small kernels is the cost)."""
+    index = _skew_index_on.get(R.device)
+    if index is None:
+        index = _skew_index_on[R.device] = torch.tensor(_SKEW_INDEX, device=R.device)
+    pm = R.reshape(R.shape[:-2] + (9,)).index_select(-1, index)
+    return pm[..., :3] - pm[..., 3:]
 
 
 def so3_angle(R: torch.Tensor) -> torch.Tensor:
@@ -31,22 +39,38 @@ def so3_angle(R: torch.Tensor) -> torch.Tensor:
     return torch.atan2(sin, cos)
 
 
-def so3_log(R: torch.Tensor) -> torch.Tensor:
-    """(..., 3, 3) rotations -> (..., 3) rotation vectors θ · axis, θ in [0, π].
-
-    Stable near 0 (series of θ / (2 sin θ)) and near π, where the skew part vanishes: there
-    (cos θ < −0.9) the axis comes from the symmetric part, (R + Rᵀ)/2 = cos θ · I + (1 − cos θ)
-    · axis axisᵀ, and its sign from the skew part (at θ = π both signs are the same rotation).
-    """
+def _log_parts(R: torch.Tensor):
+    """The rotation vector θ / (2 sin θ) · vee(R − Rᵀ) with its skew part, cos θ and θ: exact
+    except within about 1e-8 rad of π (where the skew part, 2 sin θ · axis, is down to the
+    rounding of R's entries; :func:`so3_log` replaces it there)."""
     skew = _vee_of_skew_part(R)
     cos = ((R.diagonal(dim1=-2, dim2=-1).sum(-1) - 1) / 2).clamp(-1.0, 1.0)
     sin = torch.linalg.vector_norm(skew, dim=-1) / 2
     theta = torch.atan2(sin, cos)
-    small = sin < 1e-6
-    factor = torch.where(
-        small, 0.5 + theta**2 / 12, theta / (2 * torch.where(small, torch.ones_like(sin), sin))
-    )
-    generic = factor.unsqueeze(-1) * skew
+    factor = theta / (2 * sin).clamp_min(torch.finfo(sin.dtype).tiny)
+    return factor.unsqueeze(-1) * skew, skew, cos, theta
+
+
+def so3_log_generic(R: torch.Tensor) -> torch.Tensor:
+    """:func:`so3_log` without its branch near π: the same rotation vectors up to rounding
+    where θ < π − 1e-8 or so; within that of π the direction is the skew part's rounding, and
+    at θ = π exactly the result is 0. For iterations that only need a descent direction and
+    ‖e‖ = θ (the refinement's residual): no device sync, and none of the ~30 kernels of the
+    replacement near π, which a batch of random starts needs almost every step (28 % of
+    uniformly random rotations are more than arccos(−0.9) = 154° from a goal)."""
+    return _log_parts(R)[0]
+
+
+def so3_log(R: torch.Tensor) -> torch.Tensor:
+    """(..., 3, 3) rotations -> (..., 3) rotation vectors θ · axis, θ in [0, π].
+
+    θ / (2 sin θ) times the skew part, with θ = atan2(sin θ, cos θ) from the same sin θ, so the
+    ratio stays accurate down to the smallest angles (it tends to 1/2; sin θ = 0 exactly only
+    where the skew part is 0). Near π, where the skew part vanishes
+    (cos θ < −0.9), the axis comes from the symmetric part, (R + Rᵀ)/2 = cos θ · I + (1 − cos θ)
+    · axis axisᵀ, and its sign from the skew part (at θ = π both signs are the same rotation).
+    """
+    generic, skew, cos, theta = _log_parts(R)
     near = cos < -0.9
     if not bool(near.any()):  # the common case: no rotation near π, nothing to replace
         return generic

@@ -125,6 +125,27 @@ def test_fallback_rounds_fill_goals_short_of_k_solutions(panda, goals):
     assert bool(fallback.any_success.all())
 
 
+def test_a_round_without_a_new_solution_ends_the_fallback(panda, goals, monkeypatch):
+    """With ``distinct`` wider than any two configurations are apart, a goal never has more
+    than one different solution: after one round that adds none, it leaves the fallback
+    (rounds for goals without any solution go on)."""
+    import ggik.solve.seeding as seeding
+
+    calls = []
+
+    def counted(robot, q, T, **kw):
+        calls.append(q.shape[0])
+        return refine(robot, q, T, **kw)
+
+    monkeypatch.setattr(seeding, "_refine", counted)
+    solver = IKSolver(CornerCVAE(panda))
+    sol = solver.solve(panda, goals[:3], 8, k=2, refine=True, distinct=10.0,
+                       seeding=Seeding(0.0, 3), generator=gen(5))  # fmt: skip
+    assert bool(sol.any_success.all())
+    # the first refinement, then one round for every goal (short of k = 2), then none
+    assert calls == [3, 3], calls
+
+
 def test_uniform_seeding_does_not_use_the_model(panda, goals):
     class Refuses(CornerCVAE):
         def sample(self, *args, **kwargs):

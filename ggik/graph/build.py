@@ -235,7 +235,8 @@ def _evaluate_chain(robot: Robot, q: torch.Tensor):
     q = _check_q(robot, q)
     single = q.ndim == 1
     qb = q.unsqueeze(0) if single else q
-    origins, zs, T_F0_ee = robot.frames_and_pose(qb)
+    T_F0_ee, frames = robot.pose_and_frames(qb)
+    origins, zs = frames[..., 1, :], frames[..., 0, :]  # views: the points copy them once
     return single, qb, structure(robot), origins, zs, T_F0_ee, robot.base_from_canonical(T_F0_ee)
 
 

@@ -64,20 +64,22 @@ def _homogeneous(R: np.ndarray, t: np.ndarray | None = None) -> np.ndarray:
 # dtypes the module went through. Everything FK uses is derived from them (in float64) and cached
 # per (dtype, device).
 _MASTERS = ("A_R", "A_t", "T_base_F0", "limits64")
+# From this batch size on, FK broadcasts the joint factors over xyz instead of copying them out
+# to (6, 3B) matrices (one view op a joint less below it, where kernel count is the cost).
+_BROADCAST_FROM = 512
 
 
 class _Consts(NamedTuple):
     """Derived FK constants in one dtype/device (see ``Robot._chain`` for the layout)."""
 
-    first_base: tuple[torch.Tensor, torch.Tensor, torch.Tensor]  # P, Q, H: (6, 3, 1) each
-    first_canonical: tuple[torch.Tensor, torch.Tensor, torch.Tensor]
-    x0_base: tuple[torch.Tensor, torch.Tensor, torch.Tensor]  # E, F, G: (2, 3, 1) each
-    x0_canonical: tuple[torch.Tensor, torch.Tensor, torch.Tensor]
-    K: tuple[torch.Tensor, ...]  # dof x (6, 4): column map of each A_i
-    K_last_zt: torch.Tensor  # (2, 4): z and origin columns of A_n
-    K_out: torch.Tensor  # (12, 16): applies A_n and reorders to row-major (4, 4)
+    x0_base: torch.Tensor  # (6, 3, 1): the six-row layout of T_base_F0's columns
+    x0_canonical: torch.Tensor  # (6, 3, 1): the same for the identity (FK in F0)
+    K: tuple[torch.Tensor, ...]  # dof - 1 x (6, 6): R_z fold and column map of A_1..A_(n-1)
+    K_last_zt: torch.Tensor  # (2, 6): z and origin columns of the last R_z and A_n
+    K_out: torch.Tensor  # (18, 16): the last R_z fold and A_n, reordered to row-major (4, 4)
     out_bias: torch.Tensor  # (16,): the homogeneous bottom row
     frame0: torch.Tensor  # (2, 3, 1): z axis and origin of F0 in F0
+    ones: torch.Tensor  # (1, 1): expanded to the pass-through rows of the joint factors
     T_base_F0: torch.Tensor  # (4, 4)
     T_F0_base: torch.Tensor  # (4, 4)
 
@@ -196,23 +198,20 @@ class Robot(nn.Module):
         K = torch.stack(
             [A[:, :, 0], A[:, :, 1], A[:, :, 1], -A[:, :, 0], A[:, :, 2], A[:, :, 3]], 1
         )  # (n, 6, 4)
+        # G folds the joint factors into the four columns: Y = G @ (U * [c, c, s, s, 1, 1]).
+        G = torch.zeros(4, 6, **f64)
+        G[0, 0] = G[0, 2] = G[1, 1] = G[1, 3] = G[2, 4] = G[3, 5] = 1.0
+        KG = K @ G  # (n, 6, 6)
 
-        def first_joint(T):
-            # X_0 = T[:3] @ [R_z(q1) | 0; 0 1]: columns c*T0 + s*T1, c*T1 - s*T0, T2, T3
+        def six_rows(T):  # the columns [x, y, y, -x, z, t] of T[:3], as (6, 3, 1)
             T3 = T[:3]
-            E = torch.stack([T3[:, 0], T3[:, 1]])  # (2, 3)
-            F = torch.stack([T3[:, 1], -T3[:, 0]])
-            G = torch.stack([T3[:, 2], T3[:, 3]])
-            # U_1 = K_1 @ X_0 folded: c*P + s*Q + H
-            P, Q, H = K[0][:, :2] @ E, K[0][:, :2] @ F, K[0][:, 2:] @ G
-            return (P, Q, H), (E, F, G)
+            return torch.stack([T3[:, 0], T3[:, 1], T3[:, 1], -T3[:, 0], T3[:, 2], T3[:, 3]])
 
-        first_base, x0_base = first_joint(self.T_base_F0)
-        first_canonical, x0_canonical = first_joint(torch.eye(4, **f64))
-        # K_out[(j, r), (r', j')] = A_n[j, j'] * (r == r'): the last joint's transform and the
-        # transpose from the (column, row, batch) layout to row-major (batch, 4, 4) in one GEMM.
-        K_out = torch.einsum("jk,rs->jrsk", A[-1], torch.eye(3, **f64)).reshape(12, 12)
-        K_out = torch.cat([K_out, torch.zeros(12, 4, **f64)], 1)
+        # K_out[(k, r), (r', j')] = sum_j G[j, k] A_n[j, j'] (r == r'): the last joint's factor
+        # fold, its transform and the transpose from the (column, row, batch) layout to
+        # row-major (batch, 4, 4) in one GEMM.
+        K_out = torch.einsum("jk,jl,rs->krsl", G, A[-1], torch.eye(3, **f64)).reshape(18, 12)
+        K_out = torch.cat([K_out, torch.zeros(18, 4, **f64)], 1)
         out_bias = torch.zeros(16, **f64)
         out_bias[15] = 1.0
         frame0 = torch.tensor([[0.0, 0.0, 1.0], [0.0, 0.0, 0.0]], **f64)
@@ -222,19 +221,15 @@ class Robot(nn.Module):
         def cast(x):
             return x.to(device=device, dtype=dtype).contiguous()
 
-        def cast3(xs):
-            return tuple(cast(x).unsqueeze(-1) for x in xs)
-
         return _Consts(
-            first_base=cast3(first_base),
-            first_canonical=cast3(first_canonical),
-            x0_base=cast3(x0_base),
-            x0_canonical=cast3(x0_canonical),
-            K=tuple(cast(k) for k in K),
-            K_last_zt=cast(K[-1][4:6]),
+            x0_base=cast(six_rows(self.T_base_F0)).unsqueeze(-1),
+            x0_canonical=cast(six_rows(torch.eye(4, **f64))).unsqueeze(-1),
+            K=tuple(cast(k) for k in KG[:-1]),
+            K_last_zt=cast(KG[-1][4:6]),
             K_out=cast(K_out),
             out_bias=cast(out_bias),
-            frame0=cast(frame0).unsqueeze(-1),
+            frame0=cast(frame0).view(2, 3, 1),
+            ones=torch.ones(1, 1, dtype=dtype, device=device),
             T_base_F0=cast(self.T_base_F0),
             T_F0_base=cast(T_F0_base),
         )
@@ -288,53 +283,47 @@ class Robot(nn.Module):
     def _chain(self, q: torch.Tensor, canonical: bool, keep_frames: bool):
         """Batched FK core.
 
-        Poses are carried as 3x4 matrices X = [x y z t] in a (column, row, batch) layout
-        ``Y`` (4, 3, B), so every per-joint step is one GEMM with a constant and contiguous
-        elementwise ops. Each step computes U = K_i @ Y (6, 3, B) = the columns
-        [m0, m1, m1, -m0, m2, m3] of X A_i, then applies R_z(q_{i+1}):
-        x' = c m0 + s m1, y' = c m1 - s m0, while z and t pass through. The first joint's
-        R_z(q1) (and the base transform for ``canonical=False``) is folded into U_1's constants;
-        the last A_n is folded into the GEMM that also writes the (B, 4, 4) output.
+        Poses are carried in a (row, xyz, batch) layout U (6, 3, B) whose rows are the columns
+        [x, y, y, -x, z, t] of the pose so far, so that R_z(q) is one elementwise product with
+        the factors [c, c, s, s, 1, 1] (x' = c x + s y, y' = c y - s x; z and t pass through),
+        and the next joint's transform A_i, with the fold of those rows back into four
+        columns, is one GEMM with a constant (6, 6) matrix: U' = K_i @ (U * f_i). All joints'
+        factors are built in one pass before the loop, so a joint costs two kernels whatever
+        the batch: the fixed per-kernel cost dominates small batches (one goal's samples). The
+        base transform (``canonical=False``) is the starting U; the last A_n is folded into
+        the GEMM that also writes the (B, 4, 4) output.
 
-        Returns T (..., 4, 4) and, with ``keep_frames``, the z axes and origins (..., dof+1, 3)
-        of F0..Fn (meaningful with ``canonical`` only).
+        Returns T (..., 4, 4) and, with ``keep_frames``, the frames (..., dof+1, 2, 3): z axis
+        and origin of F0..Fn (meaningful with ``canonical`` only).
         """
         q = self._checked(q)
         C = self._const(q.dtype, q.device)
         n = self.dof
         lead = q.shape[:-1]
-        qt = q.reshape(-1, n).t().contiguous()  # (n, B): joint rows contiguous
+        qt = q.reshape(-1, n).t()  # (n, B)
         B = qt.shape[1]
-        c = torch.cos(qt).unbind(0)
-        s = torch.sin(qt).unbind(0)
-        P, Q, H = C.first_canonical if canonical else C.first_base
-        U = torch.addcmul(torch.addcmul(H, P, c[0]), Q, s[0])  # (6, 3, B)
-        if keep_frames:  # z axes and origins (3, B) of F0, F1, ...
-            zs = [C.frame0[0].expand(3, B), U[4]]
-            ts = [C.frame0[1].expand(3, B), U[5]]
-        if n == 1:
-            E, F, G = C.x0_canonical if canonical else C.x0_base
-            Y = torch.cat((torch.addcmul(F * s[0], E, c[0]), G.expand(2, 3, B)))
-        K = C.K
-        for i in range(1, n):
-            Y = torch.cat((torch.addcmul(U[2:4] * s[i], U[0:2], c[i]), U[4:6]))
-            if i + 1 < n:
-                U = torch.mm(K[i], Y.view(4, 3 * B)).view(6, 3, B)
-                if keep_frames:
-                    zs.append(U[4])
-                    ts.append(U[5])
-        T = torch.addmm(C.out_bias, Y.view(12, B).t(), C.K_out).view(lead + (4, 4))
+        c, s = torch.cos(qt), torch.sin(qt)
+        one = C.ones.expand(n, B)
+        factors = torch.stack((c, c, s, s, one, one), 1).unsqueeze(2)  # (n, 6, 1, B)
+        W = ((C.x0_canonical if canonical else C.x0_base) * factors[0]).view(6, 3 * B)
+        if B < _BROADCAST_FROM:  # the factors as (6, 3B) matrices: no view ops in the loop
+            rest = factors[1:].expand(n - 1, 6, 3, B).reshape(n - 1, 6, 3 * B).unbind(0)
+        else:  # broadcast over xyz: no (n, 6, 3, B) copy of the factors
+            rest = factors[1:].unbind(0)
+        kept = [C.frame0.expand(2, 3, B).reshape(2, 3 * B)] if keep_frames else None
+        for i in range(n - 1):
+            U = torch.mm(C.K[i], W)
+            if keep_frames:
+                kept.append(U[4:6])
+            W = U * rest[i] if B < _BROADCAST_FROM else (U.view(6, 3, B) * rest[i]).view(6, -1)
+        W = W.view(18, B)
+        T = torch.addmm(C.out_bias, W.t(), C.K_out).view(lead + (4, 4))
         if not keep_frames:
             return T
-        if n > 1:
-            z_n, t_n = torch.mm(C.K_last_zt, Y.view(4, 3 * B)).view(2, 3, B)
-            zs.append(z_n)
-            ts.append(t_n)
-        # (n+1, 3, B) -> (B, n+1, 3) as a 2-D transpose (torch's fast path for that copy)
-        shape = lead + (n + 1, 3)
-        z = torch.stack(zs).view(3 * (n + 1), B).t().contiguous().view(shape)
-        t = torch.stack(ts).view(3 * (n + 1), B).t().contiguous().view(shape)
-        return T, z, t
+        kept.append(torch.mm(C.K_last_zt, W.view(6, 3 * B)))
+        # (n+1, 2, 3, B) -> (B, n+1, 2, 3) as a 2-D transpose (torch's fast path for that copy)
+        frames = torch.stack(kept).view(6 * (n + 1), B).t().contiguous()
+        return T, frames.view(lead + (n + 1, 2, 3))
 
     def fk(self, q: torch.Tensor) -> torch.Tensor:
         """End-effector pose in ``base_link``.
@@ -363,8 +352,8 @@ class Robot(nn.Module):
             origins (..., dof+1, 3) and unit z axes (..., dof+1, 3); origins[..., 0, :] = 0 and
             zs[..., 0, :] = e_z; the last entries equal ``fk_canonical(q)``'s translation and z.
         """
-        _, z, t = self._chain(q, canonical=True, keep_frames=True)
-        return t, z
+        _, frames = self._chain(q, canonical=True, keep_frames=True)
+        return frames[..., 1, :].contiguous(), frames[..., 0, :].contiguous()
 
     def frames_and_pose(self, q: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """``frames(q)`` and ``fk_canonical(q)`` from one pass along the chain.
@@ -372,8 +361,17 @@ class Robot(nn.Module):
         Returns:
             origins (..., dof+1, 3), z axes (..., dof+1, 3) and T_F0_ee (..., 4, 4), all in F0.
         """
-        T, z, t = self._chain(q, canonical=True, keep_frames=True)
-        return t, z, T
+        T, frames = self._chain(q, canonical=True, keep_frames=True)
+        return frames[..., 1, :].contiguous(), frames[..., 0, :].contiguous(), T
+
+    def pose_and_frames(self, q: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``fk_canonical(q)`` and the frames in one tensor, from one pass along the chain.
+
+        Returns:
+            T_F0_ee (..., 4, 4) and frames (..., dof+1, 2, 3): ``frames[..., 0, :]`` are the z
+            axes and ``frames[..., 1, :]`` the origins of :meth:`frames`, all in F0.
+        """
+        return self._chain(q, canonical=True, keep_frames=True)
 
     def base_from_canonical(self, T_F0_x: torch.Tensor) -> torch.Tensor:
         """Map poses (..., 4, 4) from F0 to ``base_link``: ``T_base_F0 @ T_F0_x``."""

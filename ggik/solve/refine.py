@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import torch
 
 from .._checks import check_bool, check_float, check_int
-from .._lie import so3_log
+from .._lie import so3_log_generic
 from ..metrics import greedy_distinct, pose_errors
 from ..robots.poses import check_pose
 from ._goals import GoalError, as_goal_tensor, check_goals
@@ -83,100 +83,106 @@ def geometric_jacobian(origins: torch.Tensor, zs: torch.Tensor) -> torch.Tensor:
         (..., 6, dof): rows 0-2 linear velocity of the end-effector origin, rows 3-5 angular
         velocity, both in the frame the inputs are expressed in, per unit joint rate.
     """
-    p_ee = origins[..., -1:, :]
-    z = zs[..., :-1, :]
-    linear = torch.linalg.cross(z, p_ee - origins[..., :-1, :], dim=-1)
-    return torch.cat([linear, z], -1).transpose(-1, -2)
+    return _jacobian_t(torch.stack((zs, origins), -2)).transpose(-1, -2)
 
 
-def _residual(R, t, R_goal, t_goal, rot_weight):
-    e_pos = t_goal - t
-    e_rot = so3_log(R_goal @ R.transpose(-1, -2))
-    return torch.cat([e_pos, rot_weight * e_rot], -1)
+def _jacobian_t(frames: torch.Tensor) -> torch.Tensor:
+    """(..., dof+1, 2, 3) frames (z axis, origin; :meth:`ggik.Robot.pose_and_frames`) ->
+    (..., dof, 6): the transposed geometric Jacobian, the layout the normal equations use."""
+    z = frames[..., :-1, 0, :]
+    p = frames[..., 1, :]
+    linear = torch.linalg.cross(z, p[..., -1:, :] - p[..., :-1, :], dim=-1)
+    return torch.cat([linear, z], -1)
 
 
-def _chain(robot, q):
-    # One pass along the chain: the pose for the residual and the frames for the Jacobian.
-    origins, zs, T = robot.frames_and_pose(q)
-    return T[..., :3, :3], T[..., :3, 3], origins, zs
+def _residual(T, goal, rot_weight):
+    """(M, 6) residual of poses T (M, 4, 4) in F0 for goals (M, 3, 4) = [R_goal | t_goal]
+    (the rotation part is exact except within ~1e-8 rad of π, :func:`ggik._lie.so3_log_generic`:
+    a start that far off is moved by the position part or stops as stalled)."""
+    e_rot = so3_log_generic(torch.bmm(goal[:, :, :3], T[:, :3, :3].transpose(1, 2)))
+    if rot_weight != 1.0:
+        e_rot = rot_weight * e_rot
+    return torch.cat([goal[:, :, 3] - T[:, :3, 3], e_rot], -1)
 
 
-def _lm(robot, q, R_goal, t_goal, lower, upper, *, max_iters, pos_tol, rot_tol, damping,
-        max_damping, rot_weight, stop=None):  # fmt: skip
-    """Core loop on flat float64 tensors: q (M, n), R_goal (M, 3, 3), t_goal (M, 3). ``stop``:
-    a :class:`_StopAtK` that ends a goal's samples once it has enough solutions."""
+def _lm(robot, q, goal, lower, upper, *, max_iters, pos_tol, rot_tol, damping, max_damping,
+        rot_weight, stop=None):  # fmt: skip
+    """Core loop on flat float64 tensors: q (M, n), goal (M, 3, 4) = [R_goal | t_goal].
+    ``stop``: a :class:`_StopAtK` that ends a goal's samples once it has enough solutions.
+
+    A step costs a fixed number of small kernels whatever M (about a hundred, and two per
+    joint in the chain), because one goal's samples (M = 32) are where per-kernel overhead,
+    not arithmetic, is the time: the state of the rows still iterating is compacted (a row
+    that stops is written back once and leaves the working set, so a step runs no scatters),
+    the frames travel as one tensor, and the active set masks the Jacobian in place of
+    products with a mask."""
     M, n = q.shape
-    R, t, origins, zs = _chain(robot, q)
-    e = _residual(R, t, R_goal, t_goal, rot_weight)
+    T, frames = robot.pose_and_frames(q)
+    e = _residual(T, goal, rot_weight)
     cost = (e * e).sum(-1)
     lam = torch.full((M,), float(damping), dtype=q.dtype, device=q.device)
     iterations = torch.zeros(M, dtype=torch.long, device=q.device)
     eye = torch.eye(n, dtype=q.dtype, device=q.device)
     edge = 1e-10  # a joint this close to a limit counts as on it
     # A joint whose range spans a full turn has no blocking limit: q and q ± 2π are the same
-    # pose, so it wraps around instead of sticking (the UR10's elbow at ±π).
+    # pose, so it wraps around instead of sticking (the UR10's elbow at ±π). Its limit edges
+    # are at infinity for the active set.
     period_ok = (upper - lower) >= 2 * math.pi - 1e-9
+    low_edge = torch.where(period_ok, -math.inf, lower + edge)
+    high_edge = torch.where(period_ok, math.inf, upper - edge)
     if not bool(period_ok.any()):
         period_ok = None  # no joint wraps: _project only clamps
-    low_edge, high_edge = lower + edge, upper - edge
-
-    stall = torch.zeros(M, dtype=torch.long, device=q.device)
+    # squared tolerances of the position and rotation halves of the residual
+    tol2 = torch.tensor([pos_tol**2, (rot_tol * rot_weight) ** 2], dtype=q.dtype,
+                        device=q.device)  # fmt: skip
     converged = torch.zeros(M, dtype=torch.bool, device=q.device)
-    weighted = rot_weight != 1.0
+    shrink, grow = (torch.tensor(f, dtype=q.dtype, device=q.device) for f in (1 / 3, 4.0))
 
-    # The rows still iterating, compacted: a row that stops is written back to q once and
-    # leaves the working set, so an iteration runs no index gathers or scatters (at batch 1
-    # these small kernels cost more than the arithmetic).
     rows = torch.arange(M, device=q.device)
-    qa, ea, costa, lama, stalla, oa, za = q, e, cost, lam, stall, origins, zs
-    Rg, tg = R_goal, t_goal
-    step = 0
+    qa, ea, costa, lama, fa, ga = q, e, cost, lam, frames, goal
+    stalla = torch.zeros(M, dtype=torch.long, device=q.device)
     for step in range(max_iters + 1):
-        pos_ok = torch.linalg.vector_norm(ea[:, :3], dim=-1) <= pos_tol
-        rot_ok = torch.linalg.vector_norm(ea[:, 3:], dim=-1) <= rot_tol * rot_weight
-        conv = pos_ok & rot_ok
+        m = qa.shape[0]
+        conv = (ea.view(m, 2, 3).square().sum(-1) <= tol2).all(-1)
         done = conv | (lama > max_damping) | (stalla >= _STALL_STEPS)
         if step == max_iters:
             break
-        if stop is not None and bool(conv.any()):
-            q[rows[conv]] = qa[conv]
-            converged[rows[conv]] = True
-            done |= stop(converged, q)[rows]
         if bool(done.any()):
+            if stop is not None and bool(conv.any()):
+                q[rows[conv]] = qa[conv]
+                converged[rows[conv]] = True
+                done |= stop(converged, q)[rows]
             q[rows[done]] = qa[done]
             iterations[rows[done]] = step
             left = ~done
             rows, qa, ea, costa, lama = rows[left], qa[left], ea[left], costa[left], lama[left]
-            stalla, oa, za, Rg, tg = stalla[left], oa[left], za[left], Rg[left], tg[left]
+            stalla, fa, ga = stalla[left], fa[left], ga[left]
             if rows.numel() == 0:
                 break
-        J = geometric_jacobian(oa, za)
-        if weighted:
-            J[:, 3:] *= rot_weight
-        g = (J.transpose(-1, -2) @ ea.unsqueeze(-1)).squeeze(-1)  # descent direction in q
-        blocked = ((qa <= low_edge) & (g < 0)) | ((qa >= high_edge) & (g > 0))
-        if period_ok is not None:
-            blocked &= ~period_ok
-        Jf = J * (~blocked).to(J.dtype).unsqueeze(-2)
-        H = Jf.transpose(-1, -2) @ Jf + lama[:, None, None] * eye
-        rhs = (Jf.transpose(-1, -2) @ ea.unsqueeze(-1)).squeeze(-1)
+            m = qa.shape[0]
+        Jt = _jacobian_t(fa)  # (m, n, 6)
+        if rot_weight != 1.0:
+            Jt[:, :, 3:] *= rot_weight
+        g = torch.bmm(Jt, ea.unsqueeze(-1)).squeeze(-1)  # descent direction in q
+        # a joint on a limit that the gradient pushes outwards is held (an active set)
+        blocked = torch.where(g < 0, qa <= low_edge, qa >= high_edge)
+        Jt = Jt.masked_fill(blocked.unsqueeze(-1), 0.0)
+        H = torch.baddbmm(lama.view(m, 1, 1) * eye, Jt, Jt.transpose(1, 2))
         # H is positive definite (lambda > 0); solve_ex skips the error check's device sync
-        dq = torch.linalg.solve_ex(H, rhs)[0]
+        dq = torch.linalg.solve_ex(H, g.masked_fill(blocked, 0.0))[0]
         q_new = _project(qa + dq, lower, upper, period_ok)
-        R_n, t_n, o_n, z_n = _chain(robot, q_new)
-        e_n = _residual(R_n, t_n, Rg, tg, rot_weight)
+        T_n, f_n = robot.pose_and_frames(q_new)
+        e_n = _residual(T_n, ga, rot_weight)
         cost_n = (e_n * e_n).sum(-1)
         accept = cost_n < costa
         # steps that gain almost nothing: a local minimum (often on a limit), not a solution
-        progress = cost_n < costa * (1 - _STALL_GAIN)
-        stalla = torch.where(progress, 0, stalla + 1)
-        keep, keep3 = accept[:, None], accept[:, None, None]
+        stalla = (stalla + 1).masked_fill_(cost_n < costa * (1 - _STALL_GAIN), 0)
+        keep = accept.unsqueeze(-1)
         qa = torch.where(keep, q_new, qa)
         ea = torch.where(keep, e_n, ea)
         costa = torch.where(accept, cost_n, costa)
-        oa = torch.where(keep3, o_n, oa)
-        za = torch.where(keep3, z_n, za)
-        lama = torch.where(accept, (lama / 3).clamp_min(1e-12), lama * 4)
+        fa = torch.where(keep.view(m, 1, 1, 1), f_n, fa)
+        lama = torch.where(accept, shrink, grow).mul_(lama).clamp_min_(1e-12)
     if rows.numel():  # the rows that took all max_iters steps
         q[rows] = qa.clone()  # qa may still be q itself (no step taken, e.g. max_iters=0)
         iterations[rows] = max_iters
@@ -315,8 +321,7 @@ def refine(
         q64, iterations = _lm(
             robot,
             q64,
-            T64[:, :3, :3].contiguous(),
-            T64[:, :3, 3].contiguous(),
+            T64[:, :3].contiguous(),
             lower,
             upper,
             max_iters=max_iters,

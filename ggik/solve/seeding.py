@@ -11,7 +11,10 @@ with :func:`ggik.solve.refine`. A :class:`Seeding` says where they come from:
    the model knows badly (or not at all), at a fraction of the model's sampling cost.
 2. After the refinement, every goal left without a solution (with ``k``: with fewer than ``k``
    different solutions) gets another ``num_samples`` uniform seeds, up to ``fallback_rounds``
-   times; its best ``num_samples`` candidates, different solutions first, are kept.
+   times; its best ``num_samples`` candidates, different solutions first, are kept. A goal
+   that has a solution and gained no new one from a round leaves the fallback: fresh seeds
+   found nothing more within reach (arms with fewer than ``k`` solutions at most goals would
+   otherwise pay every round).
 
 The uniform seeds of a round are drawn once and shared by all goals (common random numbers,
 like the model's noise), so a goal's result does not depend on which goals it was solved
@@ -106,15 +109,16 @@ def _uniform(robot, count: int, goals: int, generator, like: torch.Tensor) -> to
     return q.unsqueeze(0).expand(goals, count, robot.dof)
 
 
-def _solved(robot, q, T64, k: int | None, distance: float) -> torch.Tensor:
-    """(B,) bool: the goal has a refined solution (with ``k``: ``k`` different ones)."""
+def _solutions(robot, q, T64, k: int | None, distance: float) -> torch.Tensor:
+    """(B,) long: a goal's different refined solutions (without ``k``: 1 if it has one, else
+    0)."""
     from ..models.inference import score_joints
 
     _, pos, rot = score_joints(robot, q, T64)
     ok = is_success(pos, rot, *REFINED_TOL) & robot.within_limits(q, tol=1e-6)
     if k is None:
-        return ok.any(-1)
-    return greedy_distinct(q, ok, distance).sum(-1) >= k
+        return ok.any(-1).long()
+    return greedy_distinct(q, ok, distance).sum(-1)
 
 
 def refined_samples(
@@ -172,16 +176,25 @@ def refined_samples(
                        stop_distance=distance, validate=False).q  # fmt: skip
 
     q = polish(q0, T64)
+    want = 1 if k is None else k
+    active = torch.arange(B, device=T64.device)  # goals still in the fallback
+    last = None  # their solution counts before the last round
     for r in range(seeding.fallback_rounds):
-        short = torch.nonzero(~_solved(robot, q, T64, k, distance)).flatten()
-        if short.numel() == 0:
+        count = _solutions(robot, q[active], T64[active], k, distance)
+        need = count < want
+        if last is not None:
+            # a round of fresh seeds that found no new solution for a goal that has one ends
+            # its fallback: the arm has no more within reach there (the Z1: ~1.2 per goal)
+            need &= (count > last) | (count == 0)
+        active, last = active[need], count[need]
+        if active.numel() == 0:
             break
-        T_short = T64[short]
-        fresh = polish(seeds[short, uniform + r * S : uniform + (r + 1) * S], T_short)
-        pool = torch.cat([q[short], fresh], 1)  # (b, 2S, dof): keep the best S
+        T_short = T64[active]
+        fresh = polish(seeds[active, uniform + r * S : uniform + (r + 1) * S], T_short)
+        pool = torch.cat([q[active], fresh], 1)  # (b, 2S, dof): keep the best S
         T_ee, pos, rot = score_joints(robot, pool, T_short)
         best = sort_solutions(pool, T_ee, pos, rot, robot.within_limits(pool, tol=1e-6),
                               REFINED_TOL, refined=True, k=S, distinct=distance)  # fmt: skip
         q = q.clone()
-        q[short] = best.q
+        q[active] = best.q
     return q
