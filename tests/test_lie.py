@@ -11,7 +11,7 @@ import torch
 from scipy.linalg import expm
 from scipy.spatial.transform import Rotation
 
-from ggik._lie import se3_log, so3_angle, so3_log
+from ggik._lie import se3_log, so3_angle, so3_log, so3_log_generic
 from ggik.metrics import rotation_error, se3_error
 
 
@@ -48,6 +48,23 @@ def test_so3_log_is_scipys_rotation_vector_near_zero_and_pi():
     assert rel.max() < 1e-9
     # and it inverts the exponential
     np.testing.assert_allclose(Rotation.from_rotvec(ours).as_matrix(), R, rtol=0, atol=1e-12)
+
+
+def test_so3_log_generic_is_so3_log_away_from_pi():
+    """The refinement's log without the branch near π: the same vectors up to 1e-6 rad below
+    π − 1e-6 (the skew part still has ten digits there), the same norm up to 1e-9 wherever
+    its skew part is not zero."""
+    w = _rotvecs()
+    R = torch.from_numpy(Rotation.from_rotvec(w).as_matrix())
+    theta = np.linalg.norm(w, axis=-1)
+    ours, exact = so3_log_generic(R).numpy(), so3_log(R).numpy()
+    away = theta < math.pi - 1e-6
+    np.testing.assert_allclose(ours[away], exact[away], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(ours[theta < 3.0], exact[theta < 3.0], rtol=0, atol=1e-12)
+    nonzero = np.linalg.norm(ours, axis=-1) > 0
+    assert nonzero[away].all()
+    np.testing.assert_allclose(np.linalg.norm(ours[nonzero], axis=-1),
+                               np.linalg.norm(exact[nonzero], axis=-1), rtol=1e-9)  # fmt: skip
 
 
 def test_so3_angle_and_rotation_error_are_the_rotation_angle():

@@ -259,6 +259,27 @@ def test_batch_equals_one_by_one(panda64):
     torch.testing.assert_close((o, z), (torch.stack(o1), torch.stack(z1)), atol=1e-14, rtol=0)
 
 
+@pytest.mark.parametrize("name", ["panda", "ur10"])
+def test_small_and_large_batches_take_two_layouts_with_one_result(name):
+    """Below ``_BROADCAST_FROM`` FK copies the joint factors out to matrices, from it on it
+    broadcasts them: the same numbers either way, and the packed frames of
+    ``pose_and_frames`` are ``frames_and_pose``'s."""
+    from ggik.robots.robot import _BROADCAST_FROM
+
+    robot = ggik.load_robot(name).double()
+    q = _sample(robot, _BROADCAST_FROM + 3)
+    T, frames = robot.pose_and_frames(q)
+    T_small, frames_small = robot.pose_and_frames(q[:40])
+    torch.testing.assert_close(T[:40], T_small, atol=1e-14, rtol=0)
+    torch.testing.assert_close(frames[:40], frames_small, atol=1e-14, rtol=0)
+    torch.testing.assert_close(robot.fk(q)[:40], robot.fk(q[:40]), atol=1e-14, rtol=0)
+    origins, zs, T2 = robot.frames_and_pose(q)
+    torch.testing.assert_close((frames[..., 1, :], frames[..., 0, :], T), (origins, zs, T2),
+                               atol=0, rtol=0)  # fmt: skip
+    assert frames.shape == (q.shape[0], robot.dof + 1, 2, 3)
+    assert origins.is_contiguous() and zs.is_contiguous()
+
+
 def test_leading_batch_dims(panda64):
     q = _sample(panda64, 6).view(2, 3, 7)
     T = panda64.fk(q)

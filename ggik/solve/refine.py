@@ -110,9 +110,9 @@ def _lm(robot, q, goal, lower, upper, *, max_iters, pos_tol, rot_tol, damping, m
     """Core loop on flat float64 tensors: q (M, n), goal (M, 3, 4) = [R_goal | t_goal].
     ``stop``: a :class:`_StopAtK` that ends a goal's samples once it has enough solutions.
 
-    A step costs a fixed number of small kernels whatever M (about a hundred, and two per
-    joint in the chain), because one goal's samples (M = 32) are where per-kernel overhead,
-    not arithmetic, is the time: the state of the rows still iterating is compacted (a row
+    A step costs a fixed number of small kernels whatever M (about 130 torch calls for a
+    7-joint arm, three a joint in the chain), because one goal's samples (M = 32) are where
+    per-kernel overhead, not arithmetic, is the time: the state of the rows still iterating is compacted (a row
     that stops is written back once and leaves the working set, so a step runs no scatters),
     the frames travel as one tensor, and the active set masks the Jacobian in place of
     products with a mask."""
@@ -310,7 +310,8 @@ def refine(
     T64 = robot.canonical_from_base(T_goal.detach().reshape(-1, 4, 4).to(torch.float64))
     lower = robot.lower.to(q64)
     upper = robot.upper.to(q64)
-    q64 = _project(q64, lower, upper, (upper - lower) >= 2 * math.pi - 1e-9).contiguous()
+    period_ok = (upper - lower) >= 2 * math.pi - 1e-9
+    q64 = _project(q64, lower, upper, period_ok if bool(period_ok.any()) else None).contiguous()
     stop = None
     if stop_after is not None and q64.shape[0]:
         S = q.shape[-2] if q.ndim >= 2 else 1
