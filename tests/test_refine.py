@@ -75,6 +75,23 @@ def test_refine_respects_joint_limits_and_converges_from_nearby(robots, name):
     torch.testing.assert_close(res.rotation_error, rot)
 
 
+@pytest.mark.parametrize("rot_weight", [0.1, 10.0])
+def test_rot_weight_scales_the_rotation_rows_and_still_converges(robots, rot_weight):
+    """The rotation half of the residual and of the Jacobian are weighted alike, and the
+    tolerance is the same in radians whatever the weight."""
+    robot = robots["panda"]
+    g = torch.Generator().manual_seed(8)
+    q_true = robot.sample(32, g)
+    q0 = q_true + 0.2 * torch.randn(q_true.shape, generator=g, dtype=torch.float64)
+    T_goal = robot.fk(q_true)
+    res = refine(robot, q0, T_goal, rot_weight=rot_weight)
+    plain = refine(robot, q0, T_goal)
+    assert res.converged.float().mean() >= 0.9
+    assert bool((res.rotation_error[res.converged] <= 1e-4).all())
+    assert bool((res.position_error[res.converged] <= 1e-5).all())
+    assert not torch.equal(res.iterations, plain.iterations)  # the weight reaches the steps
+
+
 def test_wide_joints_wrap_instead_of_sticking(robots):
     # The UR10's elbow spans exactly ±π: a start at +π must be able to continue to −π + ε.
     robot = robots["ur10"]

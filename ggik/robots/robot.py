@@ -65,7 +65,8 @@ def _homogeneous(R: np.ndarray, t: np.ndarray | None = None) -> np.ndarray:
 # per (dtype, device).
 _MASTERS = ("A_R", "A_t", "T_base_F0", "limits64")
 # From this batch size on, FK broadcasts the joint factors over xyz instead of copying them out
-# to (6, 3B) matrices (one view op a joint less below it, where kernel count is the cost).
+# to (6, 3B) matrices; below it the copy is small and saves two view calls a joint, where the
+# count of calls, not arithmetic, is the cost (measured: benchmarks/README.md, "solve.py").
 _BROADCAST_FROM = 512
 
 
