@@ -7,6 +7,7 @@ import math
 import os
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -710,6 +711,40 @@ def test_solve_benchmark_stage_split_times_the_real_pipeline(monkeypatch):
     monkeypatch.setattr(bench, "refine", lambda robot, q, T: one_step(robot, q, T, max_iters=1))
     with pytest.raises(AssertionError, match="differs from IKSolver.solve"):
         bench.split_ggik(solver, robot, T, 4, seed=0)
+
+
+def test_single_goal_benchmark_splits_a_call_and_restores_what_it_wraps(capsys):
+    """benchmarks/single_goal.py: the stages of one goal's solve are timed where they run
+    (learned seeds only for ggik, the refinement for both, its steps counted), the table is
+    printed, and the wrapped functions are the package's own again afterwards."""
+    import importlib.util
+    from pathlib import Path
+
+    import ggik.solve.seeding as seeding
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "single_goal.py"
+    spec = importlib.util.spec_from_file_location("bench_single_goal", path)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    refine_module = bench.refine_module
+    saved = (seeding._refine, refine_module.refine)
+    robot = ggik.load_robot("ur10").double()
+    T = robot.fk(robot.sample(1, torch.Generator().manual_seed(6)))[0]
+    solver = IKSolver(OracleCVAE([robot]))
+    with bench.Stages(solver, time.perf_counter) as stages:
+        solver.solve(robot, T, 8, k=2, refine=True)
+        learned = dict(stages.times)
+        assert learned["learned seeds"] > 0 and learned["refinement"] > 0
+        assert len(stages.steps) == 1 and stages.steps[0] >= 1
+        stages.reset()
+        random_restart_ik(robot, T, 8, k=2)
+        assert stages.times["learned seeds"] == 0 and stages.times["refinement"] > 0
+    assert (seeding._refine, refine_module.refine) == saved
+    assert "sample_configurations" not in vars(solver)
+    assert bench.main(["--arms", "ur10", "--goals", "2", "--k", "2", "--clock", "wall"]) == 0
+    out = capsys.readouterr().out
+    assert "| ur10 | ggik refined      | 2 |" in out and "random_restart_ik" in out
+    assert (seeding._refine, refine_module.refine) == saved
 
 
 DEFERRED_IMPORTS = """

@@ -112,10 +112,10 @@ def _lm(robot, q, goal, lower, upper, *, max_iters, pos_tol, rot_tol, damping, m
 
     A step costs a fixed number of small kernels whatever M (about 130 torch calls for a
     7-joint arm, three a joint in the chain), because one goal's samples (M = 32) are where
-    per-kernel overhead, not arithmetic, is the time: the state of the rows still iterating is compacted (a row
-    that stops is written back once and leaves the working set, so a step runs no scatters),
-    the frames travel as one tensor, and the active set masks the Jacobian in place of
-    products with a mask."""
+    per-kernel overhead, not arithmetic, is the time: the state of the rows still iterating
+    is compacted (a row that stops is written back once and leaves the working set, so a
+    step runs no scatters), the frames travel as one tensor, and the active set masks the
+    Jacobian in place of products with a mask."""
     M, n = q.shape
     T, frames = robot.pose_and_frames(q)
     e = _residual(T, goal, rot_weight)
