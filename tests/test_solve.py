@@ -674,12 +674,13 @@ def test_a_long_solve_stays_flat():
     assert out.stdout.strip().endswith("ok") and "10000 goals" in out.stdout
 
 
-def _bench_solve_module():
+def _bench_module(name: str = "solve"):
+    """A script of benchmarks/ imported as a module."""
     import importlib.util
     from pathlib import Path
 
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "solve.py"
-    spec = importlib.util.spec_from_file_location("bench_solve", path)
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(f"bench_{name}", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
@@ -689,7 +690,7 @@ def test_solve_benchmark_stage_split_times_the_real_pipeline(monkeypatch):
     """benchmarks/solve.py's stage split: ggik refined and random restarts run stage by stage
     give the solvers' own results (else it raises), with every stage timed and the LM
     iterations counted."""
-    bench = _bench_solve_module()
+    bench = _bench_module()
     robot = ggik.load_robot("ur10").double()
     T = robot.fk(robot.sample(3, torch.Generator().manual_seed(5)))
     solver = IKSolver(OracleCVAE([robot]))
@@ -717,15 +718,9 @@ def test_single_goal_benchmark_splits_a_call_and_restores_what_it_wraps(capsys):
     """benchmarks/single_goal.py: the stages of one goal's solve are timed where they run
     (learned seeds only for ggik, the refinement for both, its steps counted), the table is
     printed, and the wrapped functions are the package's own again afterwards."""
-    import importlib.util
-    from pathlib import Path
-
     import ggik.solve.seeding as seeding
 
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "single_goal.py"
-    spec = importlib.util.spec_from_file_location("bench_single_goal", path)
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
+    bench = _bench_module("single_goal")
     refine_module = bench.refine_module
     saved = (seeding._refine, refine_module.refine)
     robot = ggik.load_robot("ur10").double()

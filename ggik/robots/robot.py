@@ -307,7 +307,8 @@ class Robot(nn.Module):
         one = C.ones.expand(n, B)
         factors = torch.stack((c, c, s, s, one, one), 1).unsqueeze(2)  # (n, 6, 1, B)
         W = ((C.x0_canonical if canonical else C.x0_base) * factors[0]).view(6, 3 * B)
-        if B < _BROADCAST_FROM:  # the factors as (6, 3B) matrices: no view ops in the loop
+        small = B < _BROADCAST_FROM
+        if small:  # the factors as (6, 3B) matrices: no view ops in the loop
             rest = factors[1:].expand(n - 1, 6, 3, B).reshape(n - 1, 6, 3 * B).unbind(0)
         else:  # broadcast over xyz: no (n, 6, 3, B) copy of the factors
             rest = factors[1:].unbind(0)
@@ -316,7 +317,7 @@ class Robot(nn.Module):
             U = torch.mm(C.K[i], W)
             if keep_frames:
                 kept.append(U[4:6])
-            W = U * rest[i] if B < _BROADCAST_FROM else (U.view(6, 3, B) * rest[i]).view(6, -1)
+            W = U * rest[i] if small else (U.view(6, 3, B) * rest[i]).view(6, -1)
         W = W.view(18, B)
         T = torch.addmm(C.out_bias, W.t(), C.K_out).view(lead + (4, 4))
         if not keep_frames:
@@ -353,8 +354,8 @@ class Robot(nn.Module):
             origins (..., dof+1, 3) and unit z axes (..., dof+1, 3); origins[..., 0, :] = 0 and
             zs[..., 0, :] = e_z; the last entries equal ``fk_canonical(q)``'s translation and z.
         """
-        _, frames = self._chain(q, canonical=True, keep_frames=True)
-        return frames[..., 1, :].contiguous(), frames[..., 0, :].contiguous()
+        origins, zs, _ = self.frames_and_pose(q)
+        return origins, zs
 
     def frames_and_pose(self, q: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """``frames(q)`` and ``fk_canonical(q)`` from one pass along the chain.

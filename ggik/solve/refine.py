@@ -105,10 +105,11 @@ def _residual(T, goal, rot_weight):
     return torch.cat([goal[:, :, 3] - T[:, :3, 3], e_rot], -1)
 
 
-def _lm(robot, q, goal, lower, upper, *, max_iters, pos_tol, rot_tol, damping, max_damping,
-        rot_weight, stop=None):  # fmt: skip
-    """Core loop on flat float64 tensors: q (M, n), goal (M, 3, 4) = [R_goal | t_goal].
-    ``stop``: a :class:`_StopAtK` that ends a goal's samples once it has enough solutions.
+def _lm(robot, q, goal, lower, upper, wraps, *, max_iters, pos_tol, rot_tol, damping,
+        max_damping, rot_weight, stop=None):  # fmt: skip
+    """Core loop on flat float64 tensors: q (M, n), goal (M, 3, 4) = [R_goal | t_goal];
+    ``wraps``: :func:`_wrapping` of the limits. ``stop``: a :class:`_StopAtK` that ends a
+    goal's samples once it has enough solutions.
 
     A step costs a fixed number of small kernels whatever M (about 130 torch calls for a
     7-joint arm, three a joint in the chain), because one goal's samples (M = 32) are where
@@ -124,14 +125,10 @@ def _lm(robot, q, goal, lower, upper, *, max_iters, pos_tol, rot_tol, damping, m
     iterations = torch.zeros(M, dtype=torch.long, device=q.device)
     eye = torch.eye(n, dtype=q.dtype, device=q.device)
     edge = 1e-10  # a joint this close to a limit counts as on it
-    # A joint whose range spans a full turn has no blocking limit: q and q ± 2π are the same
-    # pose, so it wraps around instead of sticking (the UR10's elbow at ±π). Its limit edges
-    # are at infinity for the active set.
-    period_ok = (upper - lower) >= 2 * math.pi - 1e-9
-    low_edge = torch.where(period_ok, -math.inf, lower + edge)
-    high_edge = torch.where(period_ok, math.inf, upper - edge)
-    if not bool(period_ok.any()):
-        period_ok = None  # no joint wraps: _project only clamps
+    low_edge, high_edge = lower + edge, upper - edge
+    if wraps is not None:  # a wrapping joint has no blocking limit: its edges are at infinity
+        low_edge = torch.where(wraps, -math.inf, low_edge)
+        high_edge = torch.where(wraps, math.inf, high_edge)
     # squared tolerances of the position and rotation halves of the residual
     tol2 = torch.tensor([pos_tol**2, (rot_tol * rot_weight) ** 2], dtype=q.dtype,
                         device=q.device)  # fmt: skip
@@ -170,7 +167,7 @@ def _lm(robot, q, goal, lower, upper, *, max_iters, pos_tol, rot_tol, damping, m
         H = torch.baddbmm(lama.view(m, 1, 1) * eye, Jt, Jt.transpose(1, 2))
         # H is positive definite (lambda > 0); solve_ex skips the error check's device sync
         dq = torch.linalg.solve_ex(H, g.masked_fill(blocked, 0.0))[0]
-        q_new = _project(qa + dq, lower, upper, period_ok)
+        q_new = _project(qa + dq, lower, upper, wraps)
         T_n, f_n = robot.pose_and_frames(q_new)
         e_n = _residual(T_n, ga, rot_weight)
         cost_n = (e_n * e_n).sum(-1)
@@ -214,16 +211,24 @@ class _StopAtK:
         return self.satisfied.repeat_interleave(self.S)
 
 
-def _project(q, lower, upper, period_ok):
+def _wrapping(lower: torch.Tensor, upper: torch.Tensor) -> torch.Tensor | None:
+    """(dof,) bool: the joints whose range spans a full turn, or None where none does. Such
+    a joint has no blocking limit: q and q ± 2π are the same pose, so it wraps around instead
+    of sticking (the UR10's elbow at ±π)."""
+    wraps = (upper - lower) >= 2 * math.pi - 1e-9
+    return wraps if bool(wraps.any()) else None
+
+
+def _project(q, lower, upper, wraps):
     """Bring q into the box: joints with a full turn of range wrap by 2π, others clamp
-    (``period_ok`` None: no joint wraps)."""
-    if period_ok is None:
+    (``wraps``: :func:`_wrapping`; None: no joint wraps)."""
+    if wraps is None:
         return q.clamp(lower, upper)
     two_pi = 2 * math.pi
     below = (lower - q).clamp_min(0)
     above = (q - upper).clamp_min(0)
     wrapped = q + two_pi * torch.ceil(below / two_pi) - two_pi * torch.ceil(above / two_pi)
-    return torch.where(period_ok, wrapped, q).clamp(lower, upper)
+    return torch.where(wraps, wrapped, q).clamp(lower, upper)
 
 
 def _broadcast_goals(q: torch.Tensor, T_goal: torch.Tensor) -> torch.Tensor:
@@ -310,8 +315,8 @@ def refine(
     T64 = robot.canonical_from_base(T_goal.detach().reshape(-1, 4, 4).to(torch.float64))
     lower = robot.lower.to(q64)
     upper = robot.upper.to(q64)
-    period_ok = (upper - lower) >= 2 * math.pi - 1e-9
-    q64 = _project(q64, lower, upper, period_ok if bool(period_ok.any()) else None).contiguous()
+    wraps = _wrapping(lower, upper)
+    q64 = _project(q64, lower, upper, wraps).contiguous()
     stop = None
     if stop_after is not None and q64.shape[0]:
         S = q.shape[-2] if q.ndim >= 2 else 1
@@ -325,6 +330,7 @@ def refine(
             T64[:, :3].contiguous(),
             lower,
             upper,
+            wraps,
             max_iters=max_iters,
             pos_tol=pos_tol,
             rot_tol=rot_tol,
