@@ -146,6 +146,36 @@ def test_a_round_without_a_new_solution_ends_the_fallback(panda, goals, monkeypa
     assert calls == [3, 3], calls
 
 
+def test_the_first_fallback_check_reads_the_refinements_errors(panda, goals, monkeypatch):
+    """The check after the first refinement counts each goal's solutions from ``refine``'s own
+    errors (no second FK and scoring), the same counts as scoring the configurations anew."""
+    import ggik.models.inference as inference
+    import ggik.solve.seeding as seeding
+
+    seen, scored = [], []
+
+    def counted(robot, q, T, k, distance, errors=None):
+        count = solutions(robot, q, T, k, distance, errors)
+        before = len(scored)
+        seen.append((errors is not None, count, solutions(robot, q, T, k, distance)))
+        del scored[before:]  # (the rescoring for the comparison does not count)
+        return count
+
+    solutions = seeding._solutions
+    monkeypatch.setattr(seeding, "_solutions", counted)
+    score = inference.score_joints
+    monkeypatch.setattr(inference, "score_joints", lambda *a: scored.append(1) or score(*a))
+    solver = IKSolver(CornerCVAE(panda))
+    solver.solve(panda, goals[:4], 8, k=3, refine=True, distinct=0.1, seeding=Seeding(0.0, 1),
+                 generator=gen(4))  # fmt: skip
+    assert seen and seen[0][0] and not any(given for given, _, _ in seen[1:])
+    for _, count, rescored in seen:
+        assert torch.equal(count, rescored)
+    assert int(seen[0][1].sum()) > 0
+    # scoring: the one round's pool for the goals short of k, and the solve's final sort
+    assert len(scored) == 1 + int((seen[0][1] < 3).any())
+
+
 def test_uniform_seeding_does_not_use_the_model(panda, goals):
     class Refuses(CornerCVAE):
         def sample(self, *args, **kwargs):

@@ -15,7 +15,10 @@ laid out as (target, source slot, graph, channel), so
 * with pinned nodes (``GNN(..., fixed=...)``), pinned nodes are ordered last, so the targets
   whose position update is discarded are a contiguous tail that is skipped: the coordinate
   network runs on the free targets only, and in a last layer (which updates no features) the
-  messages into pinned nodes are not formed at all.
+  messages into pinned nodes are not formed at all;
+* the layers' weights are transposed once per call and a chunk's inputs are made contiguous
+  once: with one goal's few samples a layer is some fifty small kernels, where each saved
+  view, module call or strided gather counts.
 
 It computes what the module computes (the same functions of the same weights), up to
 floating-point rounding: sums are taken in another order.
@@ -81,45 +84,73 @@ def _edge_terms(gnn: GNN, edge_feat: Tensor) -> list[Tensor | None]:
     return terms
 
 
-def _layer(conv: EGNNLayer, h, pos, slots, edge_term, goals, free):
+class _Weights:
+    """One EGNN layer's weights as the dense path reads them: transposed and sliced once per
+    :func:`complete_forward` call, not at every layer evaluation (at a few graphs per chunk a
+    layer is some fifty small kernels, and each view or module call costs as much as one)."""
+
+    __slots__ = (
+        "conv", "norm", "src_t", "dst_t", "bias", "w_d2", "lin2_t", "lin2_b",
+        "node1_t", "node1_b", "node2_t", "node2_b", "coord_t", "coord_b", "coord_w",
+    )  # fmt: skip
+
+    def __init__(self, conv: EGNNLayer):
+        mlp = conv.edge_mlp
+        self.conv = conv
+        self.norm = conv.layer_norm
+        self.src_t, self.dst_t, self.bias = mlp.weight_src.t(), mlp.weight_dst.t(), mlp.bias
+        self.w_d2 = mlp.weight_edge[0]
+        self.lin2_t, self.lin2_b = mlp.lin2.weight.t(), mlp.lin2.bias
+        if conv.update_h:
+            self.node1_t, self.node1_b = conv.node_lin1.weight.t(), conv.node_lin1.bias
+            self.node2_t, self.node2_b = conv.node_lin2.weight.t(), conv.node_lin2.bias
+        if conv.update_pos:
+            self.coord_t, self.coord_b = conv.coord_lin.weight.t(), conv.coord_lin.bias
+            self.coord_w = conv.coord_out.weight[0]
+
+
+def _layer(w: _Weights, h, pos, index, edge_term, goals, free):
     """One EGNN layer on a chunk. h (n, G, F), pos (n, G, 3) node-major, G = r * goals graphs
-    (replica-major); edge_term (n, n - 1, goals, F) or None; nodes >= free are pinned."""
+    (replica-major); ``index``: ``source_slots(n)`` flattened; edge_term (n, n - 1, goals, F)
+    or None; nodes >= free are pinned."""
+    conv = w.conv
     n, G, Fc = h.shape
-    mlp = conv.edge_mlp
-    x = conv.layer_norm(h) if conv.layer_norm is not None else h
-    x2 = x.reshape(n * G, Fc)
-    src = (x2 @ mlp.weight_src.t()).view(n, G * Fc)
-    dst = torch.addmm(mlp.bias, x2, mlp.weight_dst.t()).view(n, 1, G, Fc)
+    x = h if w.norm is None else F.layer_norm(h, (Fc,), w.norm.weight, w.norm.bias, w.norm.eps)
+    x2 = x.view(n * G, Fc)
+    src = torch.mm(x2, w.src_t).view(n, G * Fc)
+    dst = torch.addmm(w.bias, x2, w.dst_t).view(n, 1, G, Fc)
     # targets whose messages anyone reads, and those whose position update is kept
     moving = free if SKIP_PINNED else n
     rows = n if conv.update_h else moving
-    index = slots[:rows].reshape(-1)
+    if rows < n:
+        index = index[: rows * (n - 1)]
+        dst = dst[:rows]
     pre = src.index_select(0, index).view(rows, n - 1, G, Fc)
-    pre += dst[:rows]
+    pre += dst
     diff = pos[:rows].unsqueeze(1) - pos.index_select(0, index).view(rows, n - 1, G, 3)
     d2 = diff.square().sum(-1, keepdim=True)  # (rows, n - 1, G, 1)
-    pre.addcmul_(d2, mlp.weight_edge[0])
+    pre.addcmul_(d2, w.w_d2)
     if edge_term is not None:
         pre.view(rows, n - 1, G // goals, goals, Fc).add_(edge_term[:rows].unsqueeze(2))
     pre = _act_(conv.act, pre)
-    m = torch.addmm(mlp.lin2.bias, pre.view(-1, Fc), mlp.lin2.weight.t())
+    m = torch.addmm(w.lin2_b, pre.view(-1, Fc), w.lin2_t)
     m = _act_(conv.act, m).view(rows, n - 1, G, Fc)
     if conv.update_h:
         agg = m.sum(1)  # (n, G, F): every target's n - 1 messages
         if conv.msg_agg == "mean":
             agg /= n - 1
-        hidden = conv.node_lin1(torch.cat([x, agg], dim=-1))
-        out = conv.node_lin2(_act_(conv.act, hidden))
+        hidden = torch.addmm(w.node1_b, torch.cat([x, agg], dim=-1).view(n * G, 2 * Fc), w.node1_t)
+        out = torch.addmm(w.node2_b, _act_(conv.act, hidden), w.node2_t).view(n, G, Fc)
         h = h + out if conv.residual else out
     if conv.update_pos and moving > 0:
-        t = torch.addmm(conv.coord_lin.bias, m[:moving].reshape(-1, Fc), conv.coord_lin.weight.t())
-        w = torch.mv(_act_(conv.act, t), conv.coord_out.weight[0]).view(moving, n - 1, G, 1)
+        t = torch.addmm(w.coord_b, m[:moving].view(-1, Fc), w.coord_t)
+        wt = torch.mv(_act_(conv.act, t), w.coord_w).view(moving, n - 1, G, 1)
         if conv.tanh:
-            w = w.tanh_()
+            wt = wt.tanh_()
         d = diff[:moving]
         if conv.normalize:
             d = d * torch.rsqrt(d2[:moving] + 1.0)
-        dpos = (d * w).sum(1)  # (moving, G, 3)
+        dpos = (d * wt).sum(1)  # (moving, G, 3)
         if conv.coords_agg == "mean":
             dpos /= n - 1
         moved = pos[:moving] + dpos
@@ -169,7 +200,8 @@ def complete_forward(
     if pos.ndim == 3:
         pos = pos.unsqueeze(0).expand(R, B, n, 3)
     Fh = gnn.hidden_channels
-    slots = source_slots(n, h.device)
+    index = source_slots(n, h.device).view(-1)
+    weights = [_Weights(conv) for conv in gnn.convs]
     edge_terms = _edge_terms(gnn, edge_feat.to(h.dtype))
     per_graph = n * (n - 1) * Fh
     graphs = max(1, (max_elements or MAX_ELEMENTS) // per_graph)
@@ -185,12 +217,14 @@ def complete_forward(
         goals = b1 - b0
         G = (r1 - r0) * goals
         terms = [None if t is None else t[:, :, b0:b1] for t in edge_terms]
-        x0 = gnn.embed(h[r0:r1, b0:b1]).permute(2, 0, 1, 3).reshape(n, G, Fh)
-        p = pos[r0:r1, b0:b1].permute(2, 0, 1, 3).reshape(n, G, 3)
+        # contiguous: a layer's kernels then see plain (n, G, C) blocks (replicas of the same
+        # positions are a stride-0 view until copied, and gathers from one are slow)
+        x0 = gnn.embed(h[r0:r1, b0:b1]).permute(2, 0, 1, 3).reshape(n, G, Fh).contiguous()
+        p = pos[r0:r1, b0:b1].permute(2, 0, 1, 3).reshape(n, G, 3).contiguous()
         for _ in range(passes):
             x = x0
-            for conv, term in zip(gnn.convs, terms, strict=True):
-                x, p = _layer(conv, x, p, slots, term, goals, free)
+            for w, term in zip(weights, terms, strict=True):
+                x, p = _layer(w, x, p, index, term, goals, free)
         if gnn.head is not None:
             x = gnn.norm_out(x) if gnn.norm_out is not None else x
             outs_h.append(gnn.head(x).view(n, r1 - r0, goals, -1).permute(1, 2, 0, 3))

@@ -109,12 +109,13 @@ def _uniform(robot, count: int, goals: int, generator, like: torch.Tensor) -> to
     return q.unsqueeze(0).expand(goals, count, robot.dof)
 
 
-def _solutions(robot, q, T64, k: int | None, distance: float) -> torch.Tensor:
+def _solutions(robot, q, T64, k: int | None, distance: float, errors=None) -> torch.Tensor:
     """(B,) long: a goal's different refined solutions (without ``k``: 1 if it has one, else
-    0)."""
+    0). ``errors``: the (position, rotation) errors of ``q`` where the caller has them (the
+    refinement's own), else they are computed."""
     from ..models.inference import score_joints
 
-    _, pos, rot = score_joints(robot, q, T64)
+    pos, rot = errors if errors is not None else score_joints(robot, q, T64)[1:]
     ok = is_success(pos, rot, *REFINED_TOL) & robot.within_limits(q, tol=1e-6)
     if k is None:
         return ok.any(-1).long()
@@ -173,14 +174,18 @@ def refined_samples(
     def polish(q, T):
         # the goals and the options are checked where they entered (IKSolver.solve)
         return _refine(robot, q, T, max_iters=max_iters, stop_after=stop_after,
-                       stop_distance=distance, validate=False).q  # fmt: skip
+                       stop_distance=distance, validate=False)  # fmt: skip
 
-    q = polish(q0, T64)
+    first = polish(q0, T64)
+    q = first.q
     want = 1 if k is None else k
     active = torch.arange(B, device=T64.device)  # goals still in the fallback
     last = None  # their solution counts before the last round
     for r in range(seeding.fallback_rounds):
-        count = _solutions(robot, q[active], T64[active], k, distance)
+        # the first check reads the refinement's own errors (FK in F0 instead of the base
+        # frame: the same errors up to rounding); later rounds have merged pools to score
+        errors = (first.position_error, first.rotation_error) if r == 0 else None
+        count = _solutions(robot, q[active], T64[active], k, distance, errors)
         need = count < want
         if last is not None:
             # a round of fresh seeds that found no new solution for a goal that has one ends
@@ -190,7 +195,7 @@ def refined_samples(
         if active.numel() == 0:
             break
         T_short = T64[active]
-        fresh = polish(seeds[active, uniform + r * S : uniform + (r + 1) * S], T_short)
+        fresh = polish(seeds[active, uniform + r * S : uniform + (r + 1) * S], T_short).q
         pool = torch.cat([q[active], fresh], 1)  # (b, 2S, dof): keep the best S
         T_ee, pos, rot = score_joints(robot, pool, T_short)
         best = sort_solutions(pool, T_ee, pos, rot, robot.within_limits(pool, tol=1e-6),
