@@ -538,7 +538,7 @@ def test_graph_mixture_kl_matches_an_oracle():
 def _two_mode_prior(model, K=2):
     """Replace the prior by two far-apart, narrow, equally likely components (+10 / -10)."""
 
-    def prior(g):
+    def prior(g, dense=None, copy=False):
         N, L = g.num_nodes, model.latent_channels
         mu = torch.stack([torch.full((N, L), 10.0), torch.full((N, L), -10.0)], 1)
         sigma = torch.full((N, K, L), 1e-3)

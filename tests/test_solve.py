@@ -392,7 +392,8 @@ def test_real_model_batch_equals_single(tiny_ckpt, panda, goals):
     for b in range(goals.shape[0]):
         alone = draw(goals[b], True)
         assert torch.equal(alone, batch[:, b * n : (b + 1) * n])
-        assert torch.equal(draw(goals[b], False), alone)  # one goal: the same chunks
+        # one goal: the same chunks; the prior's scales from a contiguous copy (another kernel)
+        torch.testing.assert_close(draw(goals[b], False), alone, atol=1e-5, rtol=0)
     torch.testing.assert_close(mixed, batch, atol=1e-5, rtol=0)
     # and so are the solver's results. In float64: a random model's points are ill-conditioned
     # for joint recovery, and float32 kernels that round a tensor's tail differently (AVX2)

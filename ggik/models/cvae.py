@@ -312,12 +312,12 @@ class CVAE(nn.Module):
         dtype = self.encoder.embed.weight.dtype
         return _Graph(graph, role, self.node_channels, self.edge_channels, dtype)
 
-    def _scale(self, raw: Tensor) -> Tensor:
-        # raw is a strided slice of the head's output. softplus of a contiguous copy is ~13x
-        # faster, but vectorised kernels round by an element's position in the tensor, and a
-        # batch of goals must sample exactly what each goal alone does: so only training,
-        # where that does not matter, takes the copy.
-        if self.training and torch.is_grad_enabled():
+    def _scale(self, raw: Tensor, copy: bool = False) -> Tensor:
+        # raw is a strided slice of the head's output. softplus of a contiguous copy is ~10x
+        # faster, but vectorised kernels round by an element's position in the tensor, and
+        # with ``batch_invariant`` a batch of goals samples exactly what each goal alone
+        # does: so training and sampling without it (``copy``) take the copy.
+        if copy or (self.training and torch.is_grad_enabled()):
             raw = raw.contiguous()
         return F.softplus(raw) + self.min_scale
 
@@ -331,7 +331,9 @@ class CVAE(nn.Module):
         mu, raw = self._at_least_float32(out).chunk(2, dim=-1)
         return mu, self._scale(raw)
 
-    def _prior(self, g: _Graph, dense: _Complete | None = None) -> tuple[Tensor, Tensor, Tensor]:
+    def _prior(
+        self, g: _Graph, dense: _Complete | None = None, copy: bool = False
+    ) -> tuple[Tensor, Tensor, Tensor]:
         if dense is not None and dense.prior:
             out = dense.prior_out(self.prior_net, g)
         else:
@@ -344,7 +346,7 @@ class CVAE(nn.Module):
             # one set of weights per graph (mean of its nodes' logits), repeated on its nodes
             pooled = scatter(logits, g.batch, dim=0, dim_size=g.num_graphs, reduce="mean")
             logits = pooled[g.batch]
-        return logits.log_softmax(dim=-1), mu, self._scale(raw)
+        return logits.log_softmax(dim=-1), mu, self._scale(raw, copy)
 
     def _decode(self, z: Tensor, g: _Graph, replicas: int = 1) -> Tensor:
         h, pos, edge_feat = g.h, g.pos, g.edge_feat
@@ -501,12 +503,14 @@ class CVAE(nn.Module):
             partial: the partial graphs.
             num_samples: S, completions per graph.
             generator: draws the noise.
-            batch_invariant: on the dense path, decode goal by goal, so that a goal's samples
-                are bit for bit what it gets alone (elementwise kernels round an element by its
-                place in a tensor); slower with few samples per goal (1.75x at 8, 2.7x at 2,
-                ``benchmarks/sampling.py``). False (the
-                default): chunks may hold several goals, and a goal's samples equal what it
-                gets alone up to rounding (a few 1e-6 m in float32).
+            batch_invariant: on the dense path, decode goal by goal, and take the prior's
+                scales from the strided kernel, so that a goal's samples are bit for bit what
+                it gets alone (elementwise kernels round an element by its place in a tensor);
+                slower with few samples per goal (1.75x at 8, 2.7x at 2,
+                ``benchmarks/sampling.py``). False (the default): chunks may hold several
+                goals and the scales come from a contiguous copy (~10x faster softplus), and
+                a goal's samples equal what it gets alone up to rounding (a few 1e-6 m in
+                float32).
 
         Returns:
             (num_samples, N, 3) decoded positions in the partial graph's frame (F0), for all N
@@ -517,10 +521,9 @@ class CVAE(nn.Module):
         g = self._unpack(partial, "partial")
         S, N, L = num_samples, g.num_nodes, self.latent_channels
         dense = _Complete.of(self, g) if self.dense_sampling else None
-        if dense is not None and dense.prior:
-            log_pi, mu, sigma = self._prior(g, dense)
-        else:
-            log_pi, mu, sigma = self._prior(g)
+        # the prior's scales: bit for bit batch-invariant from the strided kernel only
+        log_pi, mu, sigma = self._prior(g, dense if dense is not None and dense.prior else None,
+                                        copy=not batch_invariant)  # fmt: skip
 
         # One draw per node index of the largest graph, in index order: graph b's nodes read
         # the first N_b draws whatever the other graphs are. The last channel picks the

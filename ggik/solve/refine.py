@@ -123,17 +123,11 @@ def _lm(robot, q, goal, lower, upper, wraps, *, max_iters, pos_tol, rot_tol, dam
     cost = (e * e).sum(-1)
     lam = torch.full((M,), float(damping), dtype=q.dtype, device=q.device)
     iterations = torch.zeros(M, dtype=torch.long, device=q.device)
-    eye = torch.eye(n, dtype=q.dtype, device=q.device)
-    edge = 1e-10  # a joint this close to a limit counts as on it
-    low_edge, high_edge = lower + edge, upper - edge
-    if wraps is not None:  # a wrapping joint has no blocking limit: its edges are at infinity
-        low_edge = torch.where(wraps, -math.inf, low_edge)
-        high_edge = torch.where(wraps, math.inf, high_edge)
+    consts = _step_constants(lower, upper, n, wraps)
     # squared tolerances of the position and rotation halves of the residual
     tol2 = torch.tensor([pos_tol**2, (rot_tol * rot_weight) ** 2], dtype=q.dtype,
                         device=q.device)  # fmt: skip
     converged = torch.zeros(M, dtype=torch.bool, device=q.device)
-    shrink, grow = (torch.tensor(f, dtype=q.dtype, device=q.device) for f in (1 / 3, 4.0))
 
     rows = torch.arange(M, device=q.device)
     qa, ea, costa, lama, fa, ga = q, e, cost, lam, frames, goal
@@ -157,33 +151,61 @@ def _lm(robot, q, goal, lower, upper, wraps, *, max_iters, pos_tol, rot_tol, dam
             if rows.numel() == 0:
                 break
             m = qa.shape[0]
-        Jt = _jacobian_t(fa)  # (m, n, 6)
-        if rot_weight != 1.0:
-            Jt[:, :, 3:] *= rot_weight
-        g = torch.bmm(Jt, ea.unsqueeze(-1)).squeeze(-1)  # descent direction in q
-        # a joint on a limit that the gradient pushes outwards is held (an active set)
-        blocked = torch.where(g < 0, qa <= low_edge, qa >= high_edge)
-        Jt = Jt.masked_fill(blocked.unsqueeze(-1), 0.0)
-        H = torch.baddbmm(lama.view(m, 1, 1) * eye, Jt, Jt.transpose(1, 2))
-        # H is positive definite (lambda > 0); solve_ex skips the error check's device sync
-        dq = torch.linalg.solve_ex(H, g.masked_fill(blocked, 0.0))[0]
-        q_new = _project(qa + dq, lower, upper, wraps)
-        T_n, f_n = robot.pose_and_frames(q_new)
-        e_n = _residual(T_n, ga, rot_weight)
-        cost_n = (e_n * e_n).sum(-1)
-        accept = cost_n < costa
-        # steps that gain almost nothing: a local minimum (often on a limit), not a solution
-        stalla = (stalla + 1).masked_fill_(cost_n < costa * (1 - _STALL_GAIN), 0)
-        keep = accept.unsqueeze(-1)
-        qa = torch.where(keep, q_new, qa)
-        ea = torch.where(keep, e_n, ea)
-        costa = torch.where(accept, cost_n, costa)
-        fa = torch.where(keep.view(m, 1, 1, 1), f_n, fa)
-        lama = torch.where(accept, shrink, grow).mul_(lama).clamp_min_(1e-12)
+        qa, ea, costa, lama, fa, stalla = _lm_step(robot, qa, ea, costa, lama, fa, ga, stalla,
+                                                   consts, rot_weight)  # fmt: skip
     if rows.numel():  # the rows that took all max_iters steps
         q[rows] = qa.clone()  # qa may still be q itself (no step taken, e.g. max_iters=0)
         iterations[rows] = max_iters
     return q, iterations
+
+
+def _step_constants(lower, upper, n: int, wraps=None) -> tuple:
+    """What every step of one refinement reads: the limits, which joints wrap
+    (:func:`_wrapping`), the edges at which a joint counts as on a limit, the (n, n) identity
+    and the damping's factors after an accepted and a rejected step."""
+    edge = 1e-10  # a joint this close to a limit counts as on it
+    low_edge, high_edge = lower + edge, upper - edge
+    if wraps is not None:  # a wrapping joint has no blocking limit: its edges are at infinity
+        low_edge = torch.where(wraps, -math.inf, low_edge)
+        high_edge = torch.where(wraps, math.inf, high_edge)
+    eye = torch.eye(n, dtype=lower.dtype, device=lower.device)
+    shrink, grow = (torch.tensor(f, dtype=lower.dtype, device=lower.device) for f in (1 / 3, 4.0))
+    return lower, upper, wraps, low_edge, high_edge, eye, shrink, grow
+
+
+def _lm_step(robot, q, e, cost, lam, frames, goal, stall, consts, rot_weight):
+    """One damped Gauss-Newton step of the m rows still iterating (q (m, n), residuals e
+    (m, 6), costs, damping λ, frames (m, n+1, 2, 3), goals (m, 3, 4), stall counts; ``consts``:
+    :func:`_step_constants`): a step that lowers a row's cost is taken and λ shrinks, else
+    the row stays and λ grows. Returns the new (q, e, cost, λ, frames, stall)."""
+    lower, upper, wraps, low_edge, high_edge, eye, shrink, grow = consts
+    m = q.shape[0]
+    Jt = _jacobian_t(frames)  # (m, n, 6)
+    if rot_weight != 1.0:
+        Jt[:, :, 3:] *= rot_weight
+    g = torch.bmm(Jt, e.unsqueeze(-1)).squeeze(-1)  # descent direction in q
+    # a joint on a limit that the gradient pushes outwards is held (an active set)
+    blocked = torch.where(g < 0, q <= low_edge, q >= high_edge)
+    Jt = Jt.masked_fill(blocked.unsqueeze(-1), 0.0)
+    H = torch.baddbmm(lam.view(m, 1, 1) * eye, Jt, Jt.transpose(1, 2))
+    # H is positive definite (lambda > 0); solve_ex skips the error check's device sync
+    dq = torch.linalg.solve_ex(H, g.masked_fill(blocked, 0.0))[0]
+    q_new = _project(q + dq, lower, upper, wraps)
+    T_n, f_n = robot.pose_and_frames(q_new)
+    e_n = _residual(T_n, goal, rot_weight)
+    cost_n = (e_n * e_n).sum(-1)
+    accept = cost_n < cost
+    # steps that gain almost nothing: a local minimum (often on a limit), not a solution
+    stall = (stall + 1).masked_fill_(cost_n < cost * (1 - _STALL_GAIN), 0)
+    keep = accept.unsqueeze(-1)
+    return (
+        torch.where(keep, q_new, q),
+        torch.where(keep, e_n, e),
+        torch.where(accept, cost_n, cost),
+        torch.where(accept, shrink, grow).mul_(lam).clamp_min_(1e-12),
+        torch.where(keep.view(m, 1, 1, 1), f_n, frames),
+        stall,
+    )
 
 
 class _StopAtK:
