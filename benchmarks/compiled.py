@@ -26,6 +26,7 @@ import statistics
 import time
 
 import torch
+import torch._dynamo
 
 import ggik
 import ggik.nn.complete as complete
@@ -98,7 +99,7 @@ def sampling_rows(args, clock) -> list[list[str]]:
         T = robot.fk(robot.sample(goals, torch.Generator().manual_seed(args.seed + 1)))
         partial = partial_graph(robot, T, validate=False)
 
-        def draw():
+        def draw(partial=partial, samples=samples):
             return sample_points(cvae, partial, samples, torch.Generator().manual_seed(args.seed))
 
         reference = draw()
@@ -133,8 +134,6 @@ def main(argv=None) -> int:
     parser.add_argument("--no-sampling", action="store_true", help="the refinement step only")
     args = parser.parse_args(argv)
     torch.set_num_threads(args.threads)
-    import torch._dynamo
-
     # one compiled function meets several layers and chunk shapes: room for all of them
     torch._dynamo.config.cache_size_limit = 64
     clock = time.process_time if args.clock == "cpu" else time.perf_counter

@@ -202,3 +202,33 @@ def test_bad_input_raises_clear_errors(robots):
         random_restart_ik(robot, T)
     with pytest.raises(GoalError, match="rigid"):
         random_restart_ik(robot, 2 * torch.eye(4))
+
+
+def test_one_lm_step_is_what_refine_takes_in_one_iteration():
+    """``_lm_step`` (the step ``refine`` iterates, also what benchmarks/compiled.py compiles):
+    one iteration of ``refine`` is one step from the projected starts; accepted rows lower
+    their cost and shrink λ, rejected rows stay where they were and grow it."""
+    import importlib
+
+    R = importlib.import_module("ggik.solve.refine")
+    robot = ggik.load_robot("ur10").double()  # joints that wrap, and ones that clamp
+    gen = torch.Generator().manual_seed(7)
+    q = robot.sample(16, gen) * 1.3  # some starts outside the limits
+    T = robot.fk(robot.sample(1, gen))[0]
+    one = refine(robot, q, T, max_iters=1)
+    lower, upper = robot.lower, robot.upper
+    consts = R._step_constants(lower, upper, robot.dof, R._wrapping(lower, upper))
+    goal = robot.canonical_from_base(T)[:3].expand(16, 3, 4).contiguous()
+    q0 = R._project(q, lower, upper, consts[2])
+    pose, frames = robot.pose_and_frames(q0)
+    e = R._residual(pose, goal, 1.0)
+    cost, lam = (e * e).sum(-1), torch.full((16,), 1e-2, dtype=torch.float64)
+    stall = torch.zeros(16, dtype=torch.long)
+    q1, e1, cost1, lam1, frames1, _ = R._lm_step(robot, q0, e, cost, lam, frames, goal, stall,
+                                                 consts, 1.0)  # fmt: skip
+    assert torch.equal(q1, one.q)
+    accepted = cost1 < cost
+    assert accepted.any() and bool((cost1 <= cost).all())
+    assert torch.equal(lam1 < lam, accepted) and torch.equal((q1 != q0).any(-1), accepted)
+    assert torch.equal(frames1, robot.pose_and_frames(q1)[1])
+    assert bool(robot.within_limits(q1).all())

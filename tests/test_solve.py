@@ -743,6 +743,20 @@ def test_single_goal_benchmark_splits_a_call_and_restores_what_it_wraps(capsys):
     assert (seeding._refine, refine_module.refine) == saved
 
 
+@pytest.mark.slow
+def test_compiled_benchmark_compares_eager_and_compiled_steps(capsys):
+    """benchmarks/compiled.py: the refinement step under torch.compile reaches the eager
+    step's configurations (the table's largest difference) and the table is printed (it
+    compiles: slow)."""
+    bench = _bench_module("compiled")
+    argv = ["--arms", "panda", "--steps", "2", "--rounds", "1", "--no-sampling", "--clock", "wall"]
+    assert bench.main(argv) == 0
+    row = next(line for line in capsys.readouterr().out.splitlines() if "refinement step" in line)
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert cells[0] == "panda" and float(cells[2]) > 0 and float(cells[3]) > 0
+    assert float(cells[-1]) < 1e-9
+
+
 DEFERRED_IMPORTS = """
 import sys
 import ggik, torch
