@@ -46,13 +46,10 @@ def _steps(step, state, goal, consts, steps):
     return q
 
 
-def _timed(fn, clock, rounds):
-    times = []
-    for _ in range(rounds):
-        start = clock()
-        fn()
-        times.append(clock() - start)
-    return statistics.median(times)
+def _timed(fn, clock):
+    start = clock()
+    fn()
+    return clock() - start
 
 
 def refinement_rows(name, args, clock) -> list[list[str]]:
@@ -83,7 +80,7 @@ def refinement_rows(name, args, clock) -> list[list[str]]:
     for _ in range(args.rounds):
         for tag, fn in (("eager", eager), ("compiled", compiled)):
             times[tag].append(_timed(lambda fn=fn: _steps(fn, state, goal, consts, args.steps),
-                                     clock, 1) / args.steps)  # fmt: skip
+                                     clock) / args.steps)  # fmt: skip
     e_ms, c_ms = (1000 * statistics.median(times[t]) for t in ("eager", "compiled"))
     return [[name, "refinement step (32 rows)", f"{e_ms:.3f}", f"{c_ms:.3f}",
              f"{e_ms / c_ms:.2f}", f"{compile_s:.1f}", f"{diff:.1e}"]]  # fmt: skip
@@ -113,7 +110,7 @@ def sampling_rows(args, clock) -> list[list[str]]:
             for _ in range(rounds):
                 for tag, layer in (("eager", plain), ("compiled", compiled)):
                     complete._layer = layer
-                    times[tag].append(_timed(draw, clock, 1))
+                    times[tag].append(_timed(draw, clock))
         finally:
             complete._layer = plain
         e_ms, c_ms = (1000 * statistics.median(times[t]) for t in ("eager", "compiled"))

@@ -522,8 +522,7 @@ class CVAE(nn.Module):
         S, N, L = num_samples, g.num_nodes, self.latent_channels
         dense = _Complete.of(self, g) if self.dense_sampling else None
         # the prior's scales: bit for bit batch-invariant from the strided kernel only
-        log_pi, mu, sigma = self._prior(g, dense if dense is not None and dense.prior else None,
-                                        copy=not batch_invariant)  # fmt: skip
+        log_pi, mu, sigma = self._prior(g, dense, copy=not batch_invariant)
 
         # One draw per node index of the largest graph, in index order: graph b's nodes read
         # the first N_b draws whatever the other graphs are. The last channel picks the

@@ -150,7 +150,6 @@ def _lm(robot, q, goal, lower, upper, wraps, *, max_iters, pos_tol, rot_tol, dam
             stalla, fa, ga = stalla[left], fa[left], ga[left]
             if rows.numel() == 0:
                 break
-            m = qa.shape[0]
         qa, ea, costa, lama, fa, stalla = _lm_step(robot, qa, ea, costa, lama, fa, ga, stalla,
                                                    consts, rot_weight)  # fmt: skip
     if rows.numel():  # the rows that took all max_iters steps
